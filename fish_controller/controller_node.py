@@ -1,0 +1,96 @@
+"""controller_node: publishes the peduncle angle of eq. (1) on `peduncle/command`."""
+from __future__ import annotations
+
+import math
+import sys
+
+from builtin_interfaces.msg import Duration
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from fish_controller.oscillator import Oscillator
+from fish_sim.ros_common import (COMMAND_TOPIC, DATA_QOS, float_descriptor, run_node,
+                                 string_descriptor)
+
+#: The oscillator's knobs: parameter name -> (description, low, high, default).
+KNOBS = {
+    'amplitude': ('A of eq. (1): peduncle oscillation amplitude [rad]', 0.0, math.pi / 2,
+                  math.pi / 9),
+    'frequency': ('f of eq. (1): oscillation frequency [Hz], > 0', 0.0, 20.0, 1.0),
+    'neutral_angle': ('theta0 of eq. (1): neutral peduncle angle [rad]', -math.pi / 4,
+                      math.pi / 4, 0.0),
+}
+
+
+class ControllerNode(Node):
+    """Samples eq. (1) at `rate` Hz on the node clock (sim time too) and publishes it."""
+
+    def __init__(self) -> None:
+        super().__init__('controller_node')
+        for name, (description, low, high, default) in KNOBS.items():
+            self.declare_parameter(name, default, float_descriptor(description, low, high))
+        self.declare_parameter('rate', 200.0, float_descriptor(
+            'command rate [Hz]; a change restarts the timer', 1.0, 5000.0))
+        self.declare_parameter('joint_name', 'peduncle_joint', string_descriptor(
+            'name of the driven joint in the command, non-empty'))
+        self.add_on_set_parameters_callback(self.on_set_parameters)
+        self.add_post_set_parameters_callback(self.on_parameters_set)
+
+        self._joint_name = self.get_parameter('joint_name').value
+        self._oscillator = Oscillator(*(self.get_parameter(name).value for name in KNOBS))
+        self._publisher = self.create_publisher(JointTrajectory, COMMAND_TOPIC, DATA_QOS)
+        self._timer = self.create_timer(1.0 / self.get_parameter('rate').value, self.on_timer)
+
+    def on_set_parameters(self, parameters) -> SetParametersResult:
+        """Checks the descriptors cannot express (open bounds, non-empty names)."""
+        for parameter in parameters:
+            if parameter.name == 'frequency' and not parameter.value > 0.0:
+                return SetParametersResult(
+                    successful=False, reason=f'frequency must be > 0 Hz, got {parameter.value}')
+            if parameter.name == 'joint_name' and not str(parameter.value).strip():
+                return SetParametersResult(successful=False, reason='joint_name must not be empty')
+            if isinstance(parameter.value, float) and not math.isfinite(parameter.value):
+                return SetParametersResult(
+                    successful=False, reason=f'{parameter.name} must be finite')
+        return SetParametersResult(successful=True)
+
+    def on_parameters_set(self, parameters) -> None:
+        names = {parameter.name for parameter in parameters}
+        if names & KNOBS.keys():
+            now = self._now()
+            self._oscillator.set_targets(now, *(self.get_parameter(n).value for n in KNOBS))
+        if 'joint_name' in names:
+            self._joint_name = self.get_parameter('joint_name').value
+        if 'rate' in names:
+            self._timer.cancel()
+            self.destroy_timer(self._timer)
+            self._timer = self.create_timer(1.0 / self.get_parameter('rate').value, self.on_timer)
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def on_timer(self) -> None:
+        stamp = self.get_clock().now()
+        t = stamp.nanoseconds * 1e-9
+        try:
+            theta, theta_dot, theta_ddot = self._oscillator.sample(t)
+        except ValueError:  # time went backwards: a replayed /clock looped, or sim time reset
+            self.get_logger().warning(f'clock jumped back to {t:.6f} s: eq. (1) restarts at phase 0')
+            self._oscillator.reset()
+            theta, theta_dot, theta_ddot = self._oscillator.sample(t)
+        message = JointTrajectory()
+        message.header.stamp = stamp.to_msg()
+        message.joint_names = [self._joint_name]
+        message.points = [JointTrajectoryPoint(
+            positions=[theta], velocities=[theta_dot], accelerations=[theta_ddot],
+            time_from_start=Duration())]
+        self._publisher.publish(message)
+
+
+def main(args=None) -> None:
+    sys.exit(run_node(ControllerNode, args))
+
+
+if __name__ == '__main__':
+    main()

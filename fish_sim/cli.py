@@ -1,0 +1,58 @@
+"""`fishsim`: demo, record, play, analyze and sweep, one module per subcommand."""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from fish_sim.errors import FishSimError
+
+#: subcommand -> (module with add_arguments(parser) and run(args) -> int, one-line help)
+COMMANDS = {
+    'demo': ('fish_sim.demo', 'run controller + sim + recorder on the Fig. 6 case and analyze it'),
+    'record': ('fish_sim.bag.record', 'record topics into a rosbag2 directory (MCAP or SQLite3)'),
+    'play': ('fish_sim.bag.play', 'publish a bag\'s messages with their recorded timing'),
+    'analyze': ('fish_sim.analysis.cli', 'per-cycle statistics, summary and figures of a bag'),
+    'sweep': ('fish_sim.sweep', 'run a grid of A, f, k through the nodes (Figs. 9-11)'),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog='fishsim', description=__doc__)
+    subparsers = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
+    for name, (module_name, help_text) in COMMANDS.items():
+        sub = subparsers.add_parser(name, help=help_text, description=help_text)
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as error:
+            if error.name != module_name:
+                raise
+            sub.set_defaults(run=_missing(name))
+            continue
+        module.add_arguments(sub)
+        sub.set_defaults(run=module.run)
+    return parser
+
+
+def _missing(name: str):
+    def run(_args) -> int:
+        raise FishSimError(f'{name} is not available in this build')
+    return run
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        code = args.run(args)
+    except FishSimError as error:
+        print(f'fishsim {args.command}: error: {error}', file=sys.stderr)
+        code = 2
+    except KeyboardInterrupt:
+        print(f'fishsim {args.command}: interrupted', file=sys.stderr)
+        code = 130
+    sys.exit(code)
+
+
+if __name__ == '__main__':
+    main()

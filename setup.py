@@ -1,0 +1,32 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'fish_sim'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*', 'bench']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
+        ('share/' + package_name + '/msg_docs', glob('msg_docs/*.md')),
+    ],
+    install_requires=['setuptools', 'numpy', 'rosbags', 'matplotlib', 'PyYAML'],
+    zip_safe=True,
+    maintainer='fish_sim developers',
+    maintainer_email='fish-sim@example.org',
+    description='Single-drive robotic fish with an elastic caudal-fin joint: nodes, bags, analysis',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'sim_node = fish_sim.sim_node:main',
+            'controller_node = fish_controller.controller_node:main',
+            'fishsim = fish_sim.cli:main',
+        ],
+    },
+)

@@ -1,0 +1,166 @@
+"""Real nodes for tests: installed executables as subprocesses, on a private DDS domain.
+
+Each `RosHarness` takes a ROS domain id nobody else on the machine holds (a lock file per id),
+uses LOCALHOST discovery, and owns an rclpy context on that domain for the test's own node.
+"""
+from __future__ import annotations
+
+import fcntl
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+
+from fish_sim.ros_common import DATA_QOS
+
+LOCK_DIR = Path(tempfile.gettempdir()) / 'fish_sim_domains'
+# Fast DDS derives ports from the domain id; 1..200 keeps every port below 65535.
+DOMAIN_IDS = range(1, 201)
+
+
+def claim_domain() -> tuple[int, object]:
+    """A domain id no other live process on this machine holds, and the lock that holds it."""
+    LOCK_DIR.mkdir(exist_ok=True)
+    for domain in random.sample(list(DOMAIN_IDS), len(DOMAIN_IDS)):
+        handle = open(LOCK_DIR / f'{domain}.lock', 'w')
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.close()
+            continue
+        return domain, handle
+    raise RuntimeError('no free ROS domain id')
+
+
+def executable(name: str) -> str:
+    """An installed console script: beside this Python first (the venv), then PATH."""
+    candidate = Path(sys.executable).parent / name
+    if candidate.exists():
+        return str(candidate)
+    found = shutil.which(name)
+    if found is None:
+        raise FileNotFoundError(f'{name} is not installed (pip install -e . in the venv)')
+    return found
+
+
+class NodeProcess:
+    """A node started as a subprocess, with its output kept in a file for failure reports."""
+
+    def __init__(self, args: list[str], env: dict, log_dir: Path, name: str) -> None:
+        self.log_path = log_dir / f'{name}-{time.monotonic_ns()}.log'
+        self._log = open(self.log_path, 'w')
+        self.process = subprocess.Popen(args, env=env, stdout=self._log, stderr=subprocess.STDOUT,
+                                        stdin=subprocess.DEVNULL)
+
+    def log(self) -> str:
+        if not self._log.closed:
+            self._log.flush()
+        return self.log_path.read_text(errors='replace')
+
+    def alive(self) -> bool:
+        return self.process.poll() is None
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> int:
+        """Send `sig`, wait, and return the exit code (SIGKILL if it does not end in time)."""
+        if self.alive():
+            self.process.send_signal(sig)
+            try:
+                self.process.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait()
+        self._log.close()
+        return self.process.returncode
+
+
+class RosHarness:
+    def __init__(self, log_dir: Path) -> None:
+        self.domain_id, self._lock = claim_domain()
+        self.log_dir = log_dir
+        self.env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id),
+                        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1',
+                        RCUTILS_LOGGING_BUFFERED_STREAM='0')
+        self.processes: list[NodeProcess] = []
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=self.domain_id)
+        self.node = rclpy.create_node(f'test_{os.getpid()}', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def start(self, name: str, *ros_args: str, params: dict | None = None,
+              extra_args: list[str] | None = None) -> NodeProcess:
+        args = [executable(name), *(extra_args or [])]
+        ros = list(ros_args)
+        for key, value in (params or {}).items():
+            ros += ['-p', f'{key}:={value}']
+        if ros:
+            args += ['--ros-args', *ros]
+        proc = NodeProcess(args, self.env, self.log_dir, name)
+        self.processes.append(proc)
+        return proc
+
+    def spin_until(self, predicate, timeout: float = 15.0, what: str = 'condition') -> None:
+        deadline = time.monotonic() + timeout
+        while not predicate():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'timed out after {timeout} s waiting for {what}')
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def spin_for(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def collect(self, msg_type, topic: str) -> list:
+        """Subscribe and return the (growing) list of received messages."""
+        received: list = []
+        self.node.create_subscription(msg_type, topic, received.append, DATA_QOS)
+        return received
+
+    def publisher(self, msg_type, topic: str):
+        return self.node.create_publisher(msg_type, topic, DATA_QOS)
+
+    def wait_for_subscribers(self, publisher, count: int = 1, timeout: float = 15.0) -> None:
+        self.spin_until(lambda: publisher.get_subscription_count() >= count, timeout,
+                        f'{count} subscriber(s) on {publisher.topic_name}')
+
+    def wait_for_node(self, node_name: str, timeout: float = 15.0) -> None:
+        """Until the node's parameter services answer."""
+        client = AsyncParameterClient(self.node, node_name)
+        self.spin_until(lambda: client.services_are_ready(), timeout,
+                        f'parameter services of {node_name}')
+
+    def set_parameters(self, node_name: str, values: dict, timeout: float = 10.0):
+        client = AsyncParameterClient(self.node, node_name)
+        self.spin_until(client.services_are_ready, timeout, f'parameter services of {node_name}')
+        future = client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
+        self.spin_until(future.done, timeout, f'set_parameters on {node_name}')
+        return future.result().results
+
+    def get_parameters(self, node_name: str, names: list[str], timeout: float = 10.0) -> dict:
+        client = AsyncParameterClient(self.node, node_name)
+        self.spin_until(client.services_are_ready, timeout, f'parameter services of {node_name}')
+        future = client.get_parameters(names)
+        self.spin_until(future.done, timeout, f'get_parameters on {node_name}')
+        return {name: parameter_value_to_python(value)
+                for name, value in zip(names, future.result().values)}
+
+    def close(self) -> None:
+        for proc in self.processes:
+            proc.stop(signal.SIGINT, timeout=5.0)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        self._lock.close()
+
