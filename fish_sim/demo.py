@@ -1,0 +1,111 @@
+"""`fishsim demo`: the paper's Fig. 6 case through the real nodes, recorded, analysed, plotted."""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from dataclasses import asdict
+from datetime import datetime
+from pathlib import Path
+
+from fish_sim.domains import claim_domain
+from fish_sim.errors import FishSimError
+from fish_sim.lockstep import LockstepSession
+from fish_sim.model import FinParameters
+
+#: The case of the paper's Figs. 6-8: A = pi/9, f = 1 Hz, k = 0.1 N*m/rad, Table-1 geometry.
+FIG6_CONTROLLER = {'amplitude': math.pi / 9, 'frequency': 1.0, 'neutral_angle': 0.0}
+FIG6_SIM = {name: float(value) for name, value in asdict(FinParameters()).items()}
+
+#: DESIGN.md section 1's reference values for that case (quasi-static model), for the table.
+REFERENCE = {'mean_thrust': 4.224e-3, 'max_resistance': 0.19477, 'mean_power': 23.58e-3,
+             'max_deflection': 0.05882}
+
+
+def default_run_dir() -> Path:
+    return Path('runs') / datetime.now().strftime('demo_%Y_%m_%d-%H_%M_%S')
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('-o', '--out', type=Path, default=None,
+                        help='run folder to create (default: runs/demo_<date-time>)')
+    parser.add_argument('--cycles', type=int, default=4, help='oscillation cycles to run')
+    parser.add_argument('--amplitude', type=float, default=FIG6_CONTROLLER['amplitude'],
+                        help='A [rad] (default pi/9)')
+    parser.add_argument('--frequency', type=float, default=FIG6_CONTROLLER['frequency'],
+                        help='f [Hz] (default 1)')
+    parser.add_argument('--joint-stiffness', type=float, default=FIG6_SIM['joint_stiffness'],
+                        help='k [N*m/rad] (default 0.1)')
+    parser.add_argument('--rate', type=float, default=200.0, help='command rate [Hz]')
+    parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
+    parser.add_argument('--composed', action='store_true',
+                        help='host both nodes in this process (faster) instead of running the '
+                             'installed executables as subprocesses')
+
+
+def run(args: argparse.Namespace) -> int:
+    from fish_sim.analysis import analyze_recording, load_recording, write_outputs
+    from fish_sim.bag.writer import BagWriter
+
+    if args.cycles < 1:
+        raise FishSimError('--cycles must be >= 1')
+    if not (args.frequency > 0 and math.isfinite(args.frequency)):
+        raise FishSimError('--frequency must be > 0')
+    run_dir = args.out or default_run_dir()
+    if run_dir.exists():
+        raise FishSimError(f'{run_dir} exists; choose another --out (nothing was overwritten)')
+    run_dir.mkdir(parents=True)
+    controller = dict(FIG6_CONTROLLER, amplitude=args.amplitude, frequency=args.frequency,
+                      rate=args.rate)
+    sim = dict(FIG6_SIM, joint_stiffness=args.joint_stiffness)
+    domain, lock = claim_domain()
+    bag_path = run_dir / 'bag'
+    # One more period than the cycles: eq. (1) starts at the first sample, so the last cycle's
+    # closing crossing is then on record too.
+    seconds = args.cycles / args.frequency + 1.0 / args.rate
+    with lock, LockstepSession(controller, sim, composed=args.composed, domain_id=domain,
+                               log_dir=run_dir) as session:
+        session.wait_until_connected()
+        with BagWriter(bag_path, storage=args.storage) as writer:
+            for topic, msgtype in session.recorder.resolved_topics().items():
+                writer.add_topic(topic, msgtype)
+            session.recorder.writer = writer
+            session.announce_parameters()
+            started = time.monotonic()
+            steps = session.run_for(seconds)
+            wall = time.monotonic() - started
+            session.recorder.writer = None
+    recording = load_recording(bag_path)
+    analysis = analyze_recording(recording)
+    write_outputs(analysis, recording, run_dir / 'analysis')
+    summary = analysis.summary
+    speed = {'simulated_s': steps / args.rate, 'wall_s': wall,
+             'real_time_factor': steps / args.rate / wall, 'periods': steps,
+             'hosting': 'composed' if args.composed else 'processes'}
+    (run_dir / 'run.json').write_text(json.dumps(speed, indent=2) + '\n')
+    _print_table(summary, speed, run_dir, reference=_is_fig6(controller, sim))
+    return 0
+
+
+def _is_fig6(controller: dict, sim: dict) -> bool:
+    return (controller['amplitude'] == FIG6_CONTROLLER['amplitude']
+            and controller['frequency'] == FIG6_CONTROLLER['frequency'] and sim == FIG6_SIM)
+
+
+def _print_table(summary: dict, speed: dict, run_dir: Path, reference: bool) -> None:
+    rows = [('mean thrust', 'mean_thrust', 1e3, 'mN'),
+            ('max resistance', 'max_resistance', 1.0, 'N'),
+            ('mean power', 'mean_power', 1e3, 'mW'),
+            ('max |phi|', 'max_deflection', 1.0, 'rad')]
+    header = f'{"quantity":<16}{"value":>12}  {"unit":<5}'
+    print(header + (f'{"DESIGN.md":>12}' if reference else ''))
+    for label, key, scale, unit in rows:
+        line = f'{label:<16}{summary[key] * scale:>12.5g}  {unit:<5}'
+        if reference:
+            line += f'{REFERENCE[key] * scale:>12.5g}'
+        print(line)
+    print(f'cycles: {summary["cycles"]}; {speed["periods"]} periods, '
+          f'{speed["simulated_s"]:.2f} s simulated in {speed["wall_s"]:.2f} s wall '
+          f'({speed["real_time_factor"]:.1f}x real time, {speed["hosting"]})')
+    print(f'bag, cycles.csv, summary.json and figures: {run_dir}')

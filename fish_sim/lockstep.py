@@ -1,0 +1,197 @@
+"""Run controller_node + sim_node on simulated time in lockstep, recording every period.
+
+Two ways to host the nodes, with the same messages on the wire:
+- `processes`: the installed `controller_node` and `sim_node` executables as subprocesses (what a
+  user runs with `ros2 run`);
+- `composed`: the same node classes in this process, one executor (like a ROS 2 component
+  container). Messages still cross the middleware; only the process boundaries go, which makes it
+  several times faster and is what sweeps use.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import rclpy
+from rclpy.experimental import EventsExecutor
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+
+from fish_sim.errors import FishSimError
+from fish_sim.lockstep_node import LockstepNode
+
+NODE_EXECUTABLES = {'controller_node': 'controller_node', 'sim_node': 'sim_node'}
+STEP_TIMEOUT = 10.0  # [s] wall time for one period's outputs before the run is declared stuck
+RESEND_AFTER = 0.25  # [s] wall time after which the same /clock is sent again
+
+
+def command_period_ns(rate: float) -> int:
+    """The controller timer's period [ns], computed exactly as rclpy's Node.create_timer does."""
+    return int(float(1.0 / rate) * 1e9)
+
+
+def _ros_value(value) -> str:
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def _executable(name: str) -> str:
+    candidate = Path(sys.executable).parent / name
+    found = str(candidate) if candidate.exists() else shutil.which(name)
+    if found is None:
+        raise FishSimError(f'{name} is not installed (pip install the fish_sim package)')
+    return found
+
+
+class LockstepSession:
+    """The two nodes and the lockstep recorder on one private ROS domain."""
+
+    def __init__(self, controller_params: dict, sim_params: dict, *, composed: bool = False,
+                 domain_id: int | None = None, log_dir: Path | None = None) -> None:
+        self.composed = composed
+        self.controller_params = dict(controller_params)
+        self.sim_params = dict(sim_params)
+        self.domain_id = domain_id if domain_id is not None else int(
+            os.environ.get('ROS_DOMAIN_ID', '0'))
+        self.rate = float(controller_params.get('rate', 200.0))
+        self.period_ns = command_period_ns(self.rate)
+        self._processes: list[subprocess.Popen] = []
+        self._logs = []
+        self._nodes = {}
+        # The default context: one session per process (sweep workers are processes).
+        node_args = {
+            node_name: [arg for key, value in params.items()
+                        for arg in ('-p', f'{node_name}:{key}:={_ros_value(value)}')]
+            for node_name, params in (('controller_node', controller_params),
+                                      ('sim_node', sim_params))}
+        env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id),
+                   ROS_AUTOMATIC_DISCOVERY_RANGE=os.environ.get(
+                       'ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST'))
+        if composed:
+            from fish_controller.controller_node import ControllerNode
+            from fish_sim.sim_node import SimNode
+            rclpy.init(domain_id=self.domain_id,
+                       args=['fishsim', '--ros-args', '-p', 'use_sim_time:=true',
+                             *node_args['controller_node'], *node_args['sim_node']])
+            self._nodes = {'controller_node': ControllerNode(), 'sim_node': SimNode()}
+        else:
+            rclpy.init(domain_id=self.domain_id, args=['fishsim'])
+            for node_name, executable in NODE_EXECUTABLES.items():
+                args = [_executable(executable), '--ros-args', '-p', 'use_sim_time:=true',
+                        *node_args[node_name]]
+                log = open(log_dir / f'{node_name}.log', 'w') if log_dir else subprocess.DEVNULL
+                self._logs.append(log)
+                self._processes.append(subprocess.Popen(
+                    args, env=env, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT))
+        self.recorder = LockstepNode()
+        # EventsExecutor: ~3x the steps/s of SingleThreadedExecutor here (ENVIRONMENT.md); only
+        # its spin() hangs, and this module drives it with spin_once(timeout) alone.
+        self.executor = EventsExecutor()
+        for node in (*self._nodes.values(), self.recorder):
+            self.executor.add_node(node)
+        self.time_ns = 0
+
+    # -- running -------------------------------------------------------------------------------
+
+    def wait_until_connected(self, timeout: float = 30.0, grace: float = 0.3) -> None:
+        """Until every hop is matched; then `grace` s more, for the one hop not observable
+        from here (controller -> sim), whose discovery completes with the others'."""
+        deadline = time.monotonic() + timeout
+        while not self.recorder.connected():
+            self._check_processes()
+            if time.monotonic() > deadline:
+                raise FishSimError('the nodes did not come up within '
+                                   f'{timeout:.0f} s (domain {self.domain_id})')
+            self.executor.spin_once(timeout_sec=0.05)
+        settle = time.monotonic() + grace
+        while time.monotonic() < settle:
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def step(self) -> None:
+        """Advance /clock by one command period and wait for that period's outputs."""
+        self.time_ns += self.period_ns
+        target = self.time_ns
+        recorder = self.recorder
+        recorder.publish_clock(target)
+        started = sent = time.monotonic()
+        while not recorder.outputs_at(target):
+            self.executor.spin_once(timeout_sec=0.05)
+            now = time.monotonic()
+            if now - sent > RESEND_AFTER:
+                self._check_processes()
+                recorder.publish_clock(target)  # the same time again: /clock is best effort
+                sent = now
+            if now - started > STEP_TIMEOUT:
+                raise FishSimError(f'no sim output for t = {target * 1e-9:.6f} s within '
+                                   f'{STEP_TIMEOUT:.0f} s')
+
+    def run_for(self, seconds: float) -> int:
+        """Step through `seconds` of simulated time; returns the number of periods run."""
+        steps = round(seconds * 1e9 / self.period_ns)
+        for _ in range(steps):
+            self.step()
+        return steps
+
+    def set_parameters(self, node_name: str, values: dict) -> None:
+        """A real parameter set (same callbacks, same /parameter_events) on one of the nodes."""
+        parameters = [Parameter(key, value=value) for key, value in values.items()]
+        if self.composed:
+            results = self._nodes[node_name].set_parameters(parameters)
+        else:
+            client = AsyncParameterClient(self.recorder, node_name)
+            future = client.set_parameters(parameters)
+            deadline = time.monotonic() + 10.0
+            while not future.done():
+                if time.monotonic() > deadline:
+                    raise FishSimError(f'{node_name} did not answer set_parameters')
+                self.executor.spin_once(timeout_sec=0.05)
+            results = future.result().results
+        for parameter, result in zip(parameters, results):
+            if not result.successful:
+                raise FishSimError(f'{node_name} rejected {parameter.name}: {result.reason}')
+        # Let the parameter events reach the recorder before the next period.
+        for _ in range(3):
+            self.executor.spin_once(timeout_sec=0.0)
+
+    def announce_parameters(self) -> None:
+        """Set the run's parameters again once connected, so that /parameter_events in the bag
+        holds them (the declarations' events went out before the recorder had matched)."""
+        self.set_parameters('controller_node', self.controller_params)
+        self.set_parameters('sim_node', self.sim_params)
+
+    def _check_processes(self) -> None:
+        for process in self._processes:
+            if process.poll() is not None:
+                raise FishSimError(f'{Path(process.args[0]).name} exited with code '
+                                   f'{process.returncode}')
+
+    def close(self) -> None:
+        for process in self._processes:
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+        for process in self._processes:
+            try:
+                process.wait(10.0)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+        for log in self._logs:
+            if log is not subprocess.DEVNULL:
+                log.close()
+        self.executor.shutdown()
+        for node in (*self._nodes.values(), self.recorder):
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+    def __enter__(self) -> LockstepSession:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+

@@ -1,0 +1,98 @@
+"""lockstep recorder: drives `/clock` one control period at a time and records every message.
+
+Used by `fishsim demo` and `fishsim sweep`. With `use_sim_time` the controller's timer fires
+once per `/clock` update and missed periods are dropped (ENVIRONMENT.md), so a free-running clock
+loses samples. Here the clock advances by exactly one command period only after the sim's outputs
+for the previous period arrived: every period is computed and recorded, none dropped, and a run
+gives the same numbers every time, as fast as the nodes answer.
+"""
+from __future__ import annotations
+
+import struct
+
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from fish_sim.ros_common import COMMAND_TOPIC, DATA_QOS, JOINT_STATES_TOPIC, WRENCH_TOPIC
+
+#: topic -> type recorded by default (relative names resolve in the node's namespace).
+RECORDED_TOPICS = {
+    COMMAND_TOPIC: 'trajectory_msgs/msg/JointTrajectory',
+    JOINT_STATES_TOPIC: 'sensor_msgs/msg/JointState',
+    WRENCH_TOPIC: 'geometry_msgs/msg/WrenchStamped',
+    '/parameter_events': 'rcl_interfaces/msg/ParameterEvent',
+}
+
+_STAMPED = {COMMAND_TOPIC, JOINT_STATES_TOPIC, WRENCH_TOPIC}
+
+
+def header_stamp_ns(raw: bytes) -> int:
+    """header.stamp [ns] of a serialized message whose first field is std_msgs/Header.
+
+    CDR: 4-byte encapsulation header (byte 1 = 1 for little endian), then stamp.sec (int32) and
+    stamp.nanosec (uint32).
+    """
+    sec, nanosec = struct.unpack_from('<iI' if raw[1] == 1 else '>iI', raw, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+class LockstepNode(Node):
+    """Publishes /clock and writes the raw messages of RECORDED_TOPICS to a bag writer."""
+
+    def __init__(self, node_name: str = 'lockstep_recorder') -> None:
+        super().__init__(node_name)
+        # TimeSource subscribes /clock best effort, depth 1; one message is in flight at a time.
+        self._clock = self.create_publisher(
+            Clock, '/clock', QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+        self.writer = None  # a fish_sim.bag.writer.BagWriter, or None to record nothing
+        self.now_ns = 0
+        self._outputs: dict[str, int] = {}  # stamped topic -> stamp [ns] of its latest message
+        self.counts = dict.fromkeys(RECORDED_TOPICS, 0)
+        self._names = {}
+        self._raw_subscriptions = {}
+        for topic in RECORDED_TOPICS:
+            subscription = self.create_subscription(
+                _message_class(RECORDED_TOPICS[topic]), topic,
+                lambda raw, topic=topic: self.on_message(topic, raw), DATA_QOS, raw=True)
+            self._names[topic] = subscription.topic_name
+            self._raw_subscriptions[topic] = subscription
+
+    def resolved_topics(self) -> dict[str, str]:
+        """Fully qualified topic name -> message type, as they go into the bag."""
+        return {self._names[topic]: msgtype for topic, msgtype in RECORDED_TOPICS.items()}
+
+    def on_message(self, topic: str, raw: bytes) -> None:
+        self.counts[topic] += 1
+        if topic in _STAMPED:
+            self._outputs[topic] = header_stamp_ns(raw)
+        if self.writer is not None:
+            self.writer.write(self._names[topic], self.now_ns, raw)
+
+    def publish_clock(self, time_ns: int) -> None:
+        self.now_ns = time_ns
+        message = Clock()
+        message.clock.sec, message.clock.nanosec = divmod(time_ns, 1_000_000_000)
+        self._clock.publish(message)
+
+    def outputs_at(self, time_ns: int) -> bool:
+        """True once joint_states and fin/wrench stamped `time_ns` have arrived."""
+        return (self._outputs.get(JOINT_STATES_TOPIC) == time_ns
+                and self._outputs.get(WRENCH_TOPIC) == time_ns)
+
+    def connected(self) -> bool:
+        """Both nodes match /clock, and the stamped topics' publishers match this recorder.
+
+        The controller -> sim hop is not observable from here; the graph must at least show the
+        sim's command subscription (two subscribers: the sim and this recorder).
+        """
+        return (self._clock.get_subscription_count() >= 2
+                and all(self._raw_subscriptions[topic].get_publisher_count() >= 1
+                        for topic in _STAMPED)
+                and self.count_subscribers(self._names[COMMAND_TOPIC]) >= 2)
+
+
+def _message_class(msgtype: str):
+    package, _, name = msgtype.split('/')
+    module = __import__(f'{package}.msg', fromlist=[name])
+    return getattr(module, name)
