@@ -19,8 +19,8 @@ FIG6_CONTROLLER = {'amplitude': math.pi / 9, 'frequency': 1.0, 'neutral_angle': 
 FIG6_SIM = {name: float(value) for name, value in asdict(FinParameters()).items()}
 
 #: DESIGN.md section 1's reference values for that case (quasi-static model), for the table.
-REFERENCE = {'mean_thrust': 4.224e-3, 'max_resistance': 0.19477, 'mean_power': 23.58e-3,
-             'max_deflection': 0.05882}
+REFERENCE = {'mean_thrust_N': 4.224e-3, 'max_resistance_N': 0.19477, 'mean_power_W': 23.58e-3,
+             'max_abs_phi_rad': 0.05882}
 
 
 def default_run_dir() -> Path:
@@ -61,9 +61,9 @@ def run(args: argparse.Namespace) -> int:
     sim = dict(FIG6_SIM, joint_stiffness=args.joint_stiffness)
     domain, lock = claim_domain()
     bag_path = run_dir / 'bag'
-    # One more period than the cycles: eq. (1) starts at the first sample, so the last cycle's
-    # closing crossing is then on record too.
-    seconds = args.cycles / args.frequency + 1.0 / args.rate
+    # Eq. (1) starts at phase 0 on the first sample, where no earlier sample shows theta rising
+    # through its midline: one more cycle and two periods put `cycles` complete ones on record.
+    seconds = (args.cycles + 1) / args.frequency + 2.0 / args.rate
     with lock, LockstepSession(controller, sim, composed=args.composed, domain_id=domain,
                                log_dir=run_dir) as session:
         session.wait_until_connected()
@@ -94,14 +94,15 @@ def _is_fig6(controller: dict, sim: dict) -> bool:
 
 
 def _print_table(summary: dict, speed: dict, run_dir: Path, reference: bool) -> None:
-    rows = [('mean thrust', 'mean_thrust', 1e3, 'mN'),
-            ('max resistance', 'max_resistance', 1.0, 'N'),
-            ('mean power', 'mean_power', 1e3, 'mW'),
-            ('max |phi|', 'max_deflection', 1.0, 'rad')]
+    rows = [('mean thrust', 'mean_thrust_N', 1e3, 'mN'),
+            ('max resistance', 'max_resistance_N', 1.0, 'N'),
+            ('mean power', 'mean_power_W', 1e3, 'mW'),
+            ('max |phi|', 'max_abs_phi_rad', 1.0, 'rad')]
     header = f'{"quantity":<16}{"value":>12}  {"unit":<5}'
     print(header + (f'{"DESIGN.md":>12}' if reference else ''))
     for label, key, scale, unit in rows:
-        line = f'{label:<16}{summary[key] * scale:>12.5g}  {unit:<5}'
+        value = summary[key]
+        line = f'{label:<16}{"-" if value is None else format(value * scale, ".5g"):>12}  {unit:<5}'
         if reference:
             line += f'{REFERENCE[key] * scale:>12.5g}'
         print(line)

@@ -53,7 +53,8 @@ class LockstepSession:
     """The two nodes and the lockstep recorder on one private ROS domain."""
 
     def __init__(self, controller_params: dict, sim_params: dict, *, composed: bool = False,
-                 domain_id: int | None = None, log_dir: Path | None = None) -> None:
+                 domain_id: int | None = None, log_dir: Path | None = None,
+                 log_level: str = 'info') -> None:
         self.composed = composed
         self.controller_params = dict(controller_params)
         self.sim_params = dict(sim_params)
@@ -78,13 +79,14 @@ class LockstepSession:
             from fish_sim.sim_node import SimNode
             rclpy.init(domain_id=self.domain_id,
                        args=['fishsim', '--ros-args', '-p', 'use_sim_time:=true',
+                             '--log-level', log_level,
                              *node_args['controller_node'], *node_args['sim_node']])
             self._nodes = {'controller_node': ControllerNode(), 'sim_node': SimNode()}
         else:
             rclpy.init(domain_id=self.domain_id, args=['fishsim'])
             for node_name, executable in NODE_EXECUTABLES.items():
                 args = [_executable(executable), '--ros-args', '-p', 'use_sim_time:=true',
-                        *node_args[node_name]]
+                        '--log-level', log_level, *node_args[node_name]]
                 log = open(log_dir / f'{node_name}.log', 'w') if log_dir else subprocess.DEVNULL
                 self._logs.append(log)
                 self._processes.append(subprocess.Popen(
