@@ -1,0 +1,197 @@
+"""The player: a bag's raw messages republished on their topics with the recorded timing."""
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.interfaces import Connection, QosDurability, QosReliability
+from rosbags.rosbag2 import Reader
+from rosbags.rosbag2.errors import ReaderError
+from rosgraph_msgs.msg import Clock
+
+from fish_sim.bag.recorder_node import message_class
+from fish_sim.bag.signals import StopFlag
+from fish_sim.errors import FishSimError
+
+#: Publisher depth when the bag's offered QoS does not say (a remote publisher's depth is
+#: unknown to DDS): the project's DATA_QOS depth.
+DEFAULT_DEPTH = 100
+
+#: /clock like ros2 bag play and the TimeSource's subscription: best effort, keep last 1.
+CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+#: Longest sleep [s] before the loop looks at the stop flag again.
+SLICE = 0.05
+
+
+def absolute(topic: str) -> str:
+    return topic if topic.startswith('/') else '/' + topic
+
+
+def publisher_qos(connection: Connection) -> QoSProfile:
+    """Reliable/transient-local only if every recorded publisher offered it; depth 100."""
+    offered = connection.ext.offered_qos_profiles
+    best_effort = any(q.reliability == QosReliability.BEST_EFFORT for q in offered)
+    latched = bool(offered) and all(
+        q.durability == QosDurability.TRANSIENT_LOCAL for q in offered)
+    depth = max([q.depth for q in offered if q.depth > 0] or [DEFAULT_DEPTH])
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+@dataclass
+class PlayOptions:
+    rate: float = 1.0
+    loop: bool = False
+    topics: list[str] | None = None  # None: every topic of the bag
+    start_offset: float = 0.0  # [s] after the bag's first message
+    clock_hz: float | None = None  # publish /clock at this rate [Hz of wall time]
+    remaps: dict[str, str] = field(default_factory=dict)  # bag topic -> published topic
+    wait_for_subscribers: float = 2.0  # [s] at most, before starting
+    delay: float = 0.0  # [s] after the wait
+
+
+def open_bag(path) -> Reader:
+    """An open rosbags Reader, or FishSimError with one line saying what is wrong."""
+    path = Path(path)
+    if not path.exists():
+        raise FishSimError(f'bag {path} does not exist')
+    if path.is_dir() and not (path / 'metadata.yaml').exists():
+        raise FishSimError(f'{path} has no metadata.yaml (a killed recording? try '
+                           f'`fishsim record --recover {path}`)')
+    reader = Reader(path)
+    try:
+        reader.open()
+    except (ReaderError, OSError, ValueError, KeyError) as error:
+        raise FishSimError(f'cannot read bag {path}: {error}') from None
+    return reader
+
+
+class Player:
+    """Plays one open bag: selection, remapping, waiting for subscribers, timing, /clock."""
+
+    def __init__(self, reader: Reader, options: PlayOptions) -> None:
+        self.reader = reader
+        self.options = options
+        if not options.rate > 0.0:
+            raise FishSimError(f'--rate must be > 0, got {options.rate}')
+        if options.clock_hz is not None and not options.clock_hz > 0.0:
+            raise FishSimError(f'--clock must be > 0 Hz, got {options.clock_hz}')
+        if options.start_offset < 0.0:
+            raise FishSimError(f'--start-offset must be >= 0 s, got {options.start_offset}')
+        by_topic = {c.topic: c for c in reader.connections}
+        wanted = [absolute(t) for t in options.topics] if options.topics else list(by_topic)
+        unknown = [t for t in [*wanted, *map(absolute, options.remaps)] if t not in by_topic]
+        if unknown:
+            raise FishSimError(f'not in the bag: {", ".join(unknown)} (the bag has: '
+                               f'{", ".join(sorted(by_topic))})')
+        self.connections = [by_topic[t] for t in wanted]
+        self.remaps = {absolute(k): absolute(v) for k, v in options.remaps.items()}
+        for connection in self.connections:
+            if message_class(connection.msgtype) is None:
+                raise FishSimError(f'type {connection.msgtype} of {connection.topic} is not '
+                                   'installed')
+        if sum(c.msgcount for c in self.connections) == 0:
+            raise FishSimError(f'no messages on {", ".join(wanted)} in {reader.path}')
+        self.start_ns = reader.start_time + int(options.start_offset * 1e9)
+        self.played = 0
+
+    def run(self) -> int:
+        """Publish until the end (or forever with loop) or SIGINT/SIGTERM; returns 0."""
+        stop = StopFlag()
+        try:
+            rclpy.init(args=[])
+            node = Node('fishsim_player')
+            try:
+                self._play(node, stop)
+            finally:
+                node.destroy_node()
+        except Exception:  # noqa: BLE001 - an error after a stop signal is the shutdown
+            if not stop.raised and rclpy.ok():
+                raise
+        finally:
+            rclpy.try_shutdown()
+            stop.restore()
+        return 0
+
+    def _play(self, node: Node, stop: StopFlag) -> None:
+        options = self.options
+        publishers = {
+            c.topic: node.create_publisher(message_class(c.msgtype), self.remaps.get(
+                c.topic, c.topic), publisher_qos(c)) for c in self.connections}
+        clock = node.create_publisher(Clock, '/clock', CLOCK_QOS) if options.clock_hz else None
+        self._wait_for_subscribers(node, publishers, stop)
+        self._sleep_until(time.monotonic() + options.delay, stop)
+        while not stop.raised:
+            self._play_once(publishers, clock, stop)
+            if not options.loop:
+                break
+
+    def _wait_for_subscribers(self, node: Node, publishers: dict, stop: StopFlag) -> None:
+        deadline = time.monotonic() + self.options.wait_for_subscribers
+        while not stop.raised and time.monotonic() < deadline:
+            if all(p.get_subscription_count() > 0 for p in publishers.values()):
+                return
+            time.sleep(0.01)
+        lonely = [p.topic_name for p in publishers.values() if p.get_subscription_count() == 0]
+        if lonely and not stop.raised:
+            node.get_logger().warning(f'no subscriber on {", ".join(lonely)} after '
+                                      f'{self.options.wait_for_subscribers} s: playing anyway')
+
+    def _sleep_until(self, wall: float, stop: StopFlag) -> None:
+        while not stop.raised:
+            left = wall - time.monotonic()
+            if left <= 0.0:
+                return
+            time.sleep(min(left, SLICE))
+
+    def _play_once(self, publishers: dict, clock, stop: StopFlag) -> None:
+        """One pass: bag time t [ns] is due at wall_start + (t - start) / rate."""
+        rate = self.options.rate
+        wall_start = time.monotonic()
+        clock_period = 1.0 / self.options.clock_hz if clock is not None else None
+        next_clock = wall_start
+
+        def bag_time(wall: float) -> int:
+            return self.start_ns + int((wall - wall_start) * rate * 1e9)
+
+        def publish_clock(ns: int) -> None:
+            message = Clock()
+            message.clock.sec, message.clock.nanosec = divmod(ns, 1_000_000_000)
+            clock.publish(message)
+
+        messages = self.reader.messages(connections=self.connections, start=self.start_ns)
+        for connection, timestamp, raw in messages:
+            due = wall_start + (timestamp - self.start_ns) * 1e-9 / rate
+            while not stop.raised:
+                now = time.monotonic()
+                if clock_period is not None and next_clock <= min(now, due):
+                    publish_clock(bag_time(next_clock))
+                    next_clock += clock_period
+                    continue
+                if now >= due:
+                    break
+                wake = due if clock_period is None else min(due, next_clock)
+                time.sleep(min(wake - now, SLICE))
+            if stop.raised:
+                return
+            publishers[connection.topic].publish(bytes(raw))
+            self.played += 1
+
+
+def play(path, options: PlayOptions) -> int:
+    reader = open_bag(path)
+    try:
+        player = Player(reader, options)
+        code = player.run()
+        print(f'played {player.played} messages from {path}', file=sys.stderr)
+        return code
+    finally:
+        reader.close()

@@ -1,0 +1,159 @@
+"""The recorder node: raw subscriptions on discovered topics, written straight into a BagWriter."""
+from __future__ import annotations
+
+import importlib
+import time
+
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from fish_sim.bag.signals import StopFlag
+from fish_sim.bag.writer import BagWriter
+from fish_sim.errors import FishSimError
+from fish_sim.ros_common import COMMAND_TOPIC, JOINT_STATES_TOPIC, WRENCH_TOPIC
+
+#: What `fishsim record` records without topic arguments: the project's data topics and
+#: /parameter_events, so that every parameter change is in the bag beside the data it changed.
+DEFAULT_TOPICS = (COMMAND_TOPIC, JOINT_STATES_TOPIC, WRENCH_TOPIC, '/parameter_events')
+
+#: Subscription depth: a reader this deep holds 1 s of all three topics at 1 kHz, so a slow
+#: moment of the recorder never drops a sample that reached it.
+SUBSCRIPTION_DEPTH = 5000
+
+#: Graph polling period [s] (ros2 bag record's default topic polling interval is 0.1 s).
+POLL_PERIOD = 0.1
+
+
+def message_class(msgtype: str):
+    """The rclpy message class of 'package/msg/Name', or None if it is not installed."""
+    package, kind, name = msgtype.split('/')
+    try:
+        return getattr(importlib.import_module(f'{package}.{kind}'), name)
+    except (ImportError, AttributeError):
+        return None
+
+
+def subscription_qos(offered: list[QoSProfile]) -> QoSProfile:
+    """Adapt to the publishers' offers like ros2 bag record: reliable/transient-local only when
+    every publisher offers it (a stricter request would not match the others)."""
+    reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+    latched = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def hidden(topic: str) -> bool:
+    return any(part.startswith('_') for part in topic.split('/'))
+
+
+class RecorderNode(Node):
+    """Subscribes (raw=True) to each wanted topic once it has a publisher; stamps = receive time.
+
+    Topics are found by polling the graph, so those that appear later are recorded too. The
+    subscription's callback writes the wire bytes with the node clock's time (sim time with
+    use_sim_time), nothing is deserialized.
+    """
+
+    def __init__(self, writer: BagWriter, topics: list[str] | None,
+                 use_sim_time: bool = False) -> None:
+        super().__init__('fishsim_recorder', parameter_overrides=[
+            Parameter('use_sim_time', value=use_sim_time)])
+        self._writer = writer
+        self._wanted = None if topics is None else {self.resolve_topic_name(t) for t in topics}
+        self._subscriptions_by_topic = {}
+        self._skipped: set[str] = set()
+        # Steady timers: with use_sim_time a stopped /clock must not stop discovery or flushing.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(POLL_PERIOD, self.on_poll, clock=steady)
+        if writer.flush_period:
+            self.create_timer(writer.flush_period / 4.0, writer.flush_if_due, clock=steady)
+        self.on_poll()
+
+    @property
+    def recorded_topics(self) -> list[str]:
+        return sorted(self._subscriptions_by_topic)
+
+    def on_poll(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subscriptions_by_topic or topic in self._skipped:
+                continue
+            if self._wanted is None and hidden(topic):
+                continue
+            if self._wanted is not None and topic not in self._wanted:
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:  # no offered QoS yet: subscribe when a publisher shows up
+                continue
+            self._subscribe(topic, types, publishers)
+
+    def _subscribe(self, topic: str, types: list[str], publishers) -> None:
+        msgtype = types[0]
+        if len(types) > 1:
+            self.get_logger().warning(f'{topic} has several types {types}: recording {msgtype}')
+        cls = message_class(msgtype)
+        if cls is None:
+            self.get_logger().warning(f'not recording {topic}: type {msgtype} is not installed')
+            self._skipped.add(topic)
+            return
+        offered = [info.qos_profile for info in publishers if info.topic_type == msgtype]
+        try:
+            self._writer.add_topic(topic, msgtype, offered)
+        except FishSimError as error:
+            self.get_logger().warning(f'not recording {topic}: {error}')
+            self._skipped.add(topic)
+            return
+        write = self._writer.write
+        now = self.get_clock().now
+
+        def on_message(raw: bytes) -> None:
+            write(topic, now().nanoseconds, raw)
+
+        self._subscriptions_by_topic[topic] = self.create_subscription(
+            cls, topic, on_message, subscription_qos(offered), raw=True)
+        self.get_logger().info(f'recording {topic} [{msgtype}]')
+
+
+def record(writer: BagWriter, topics: list[str] | None, duration: float | None = None,
+           use_sim_time: bool = False) -> int:
+    """Run a RecorderNode until SIGINT/SIGTERM or `duration` [s], then close the bag.
+
+    EventsExecutor: it delivers 9-19k msg/s against ~3k of the SingleThreadedExecutor
+    (ENVIRONMENT.md), and its spin() hangs, so it is driven by spin_once with a timeout.
+    Exit code 0 on every signal: an error once a signal arrived is the shutdown itself.
+    """
+    stop = StopFlag()
+    node = None
+    try:
+        rclpy.init(args=[])
+        node = RecorderNode(writer, topics, use_sim_time)
+        executor = EventsExecutor()
+        executor.add_node(node)
+        deadline = None if duration is None else time.monotonic() + duration
+        while (not stop.raised and rclpy.ok()
+               and (deadline is None or time.monotonic() < deadline)):
+            executor.spin_once(timeout_sec=0.1)
+    except ExternalShutdownException:
+        pass
+    except Exception:  # noqa: BLE001 - see the docstring
+        if not stop.raised and rclpy.ok():
+            raise
+    finally:
+        try:
+            if node is not None:
+                try:
+                    node.destroy_node()
+                except Exception:  # noqa: BLE001 - the context may already be gone
+                    pass
+            rclpy.try_shutdown()
+        finally:
+            # Signals only set the flag until here, so a second Ctrl-C cannot tear the bag.
+            writer.close()
+            stop.restore()
+    return 0

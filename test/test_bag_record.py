@@ -1,0 +1,386 @@
+"""`fishsim record` and BagWriter: zero loss, storages, compression, signals, crash recovery."""
+from __future__ import annotations
+
+import array
+import dataclasses
+import re
+import signal
+import sqlite3
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from geometry_msgs.msg import WrenchStamped
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rclpy.parameter import Parameter
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from fish_sim import cli
+from fish_sim.bag.recover import mcap_messages
+from fish_sim.bag.writer import BagWriter
+from fish_sim.errors import FishSimError
+from fish_sim.ros_common import COMMAND_TOPIC, DATA_QOS, JOINT_STATES_TOPIC, WRENCH_TOPIC
+from ros_harness import executable
+
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+PROJECT_TOPICS = ('/' + COMMAND_TOPIC, '/' + JOINT_STATES_TOPIC, '/' + WRENCH_TOPIC)
+
+# --- helpers, shared with test_bag_play.py ------------------------------------------------------
+
+
+def plain(value):
+    """A deserialized rosbags message as nested dicts/lists, comparable with ==."""
+    if dataclasses.is_dataclass(value):
+        return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)
+                if f.name != '__msgtype__'}
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (list, tuple)):
+        return [plain(item) for item in value]
+    return value
+
+
+def read_bag(path) -> dict[str, list[tuple[int, object]]]:
+    """topic -> [(timestamp ns, deserialized message)], with rosbags' Reader."""
+    messages: dict[str, list] = {}
+    with Reader(path) as reader:
+        for connection in reader.connections:
+            messages.setdefault(connection.topic, [])
+        for connection, timestamp, raw in reader.messages():
+            messages[connection.topic].append(
+                (timestamp, TYPESTORE.deserialize_cdr(raw, connection.msgtype)))
+    return messages
+
+
+def read_mcap_independently(path) -> dict[str, list]:
+    """topic -> [decoded message], with the mcap + mcap_ros2 libraries (not rosbags)."""
+    files = list(Path(path).glob('*.mcap'))
+    assert len(files) == 1, files
+    messages: dict[str, list] = {}
+    with files[0].open('rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for _, channel, _, decoded in reader.iter_decoded_messages(log_time_order=True):
+            messages.setdefault(channel.topic, []).append(decoded)
+    return messages
+
+
+def live_count(bag: Path) -> int:
+    """Messages a running recorder has put on disk so far (complete chunks, committed rows)."""
+    for path in bag.glob('*.mcap'):
+        return sum(1 for _ in mcap_messages(path, {}))
+    for path in bag.glob('*.db3'):
+        try:
+            connection = sqlite3.connect(f'file:{path}?mode=ro', uri=True, timeout=0.1)
+            try:
+                return connection.execute('SELECT COUNT(*) FROM messages').fetchone()[0]
+            finally:
+                connection.close()
+        except sqlite3.OperationalError:  # locked for a commit, or no table yet
+            return -1
+    return 0
+
+
+def wait_for_live_count(ros, bag: Path, expected: int, timeout: float = 20.0) -> None:
+    """Until the recorder of `bag` has flushed `expected` messages (it flushes twice a second)."""
+    deadline = time.monotonic() + timeout
+    while (count := live_count(bag)) < expected:
+        if time.monotonic() > deadline:
+            raise TimeoutError(f'{bag}: {count} of {expected} messages on disk after {timeout} s')
+        ros.spin_for(0.1)
+
+
+def fishsim(ros, *args: str, cwd=None, timeout: float = 60.0) -> subprocess.CompletedProcess:
+    """Run `fishsim ARGS` to completion in the test's ROS domain."""
+    return subprocess.run([executable('fishsim'), *args], env=ros.env, cwd=cwd, text=True,
+                          capture_output=True, timeout=timeout, stdin=subprocess.DEVNULL)
+
+
+def start_recorder(ros, bag: Path, *args: str):
+    return ros.start('fishsim', extra_args=['record', '-o', str(bag), *args])
+
+
+def command(i: int) -> JointTrajectory:
+    message = JointTrajectory()
+    message.header.stamp.sec = i
+    message.header.frame_id = f'seq {i}'
+    message.joint_names = ['peduncle_joint']
+    message.points = [JointTrajectoryPoint(positions=[1e-3 * i], velocities=[0.5],
+                                           accelerations=[-0.25])]
+    return message
+
+
+def joint_state(i: int) -> JointState:
+    message = JointState()
+    message.header.frame_id = f'seq {i}'
+    message.name = ['peduncle_joint', 'caudal_fin_joint']
+    message.position = [1e-3 * i, -2e-3 * i]
+    message.velocity = [0.1, 0.2]
+    message.effort = [0.3, 0.4]
+    return message
+
+
+def wrench(i: int) -> WrenchStamped:
+    message = WrenchStamped()
+    message.header.frame_id = f'seq {i}'
+    message.wrench.force.x = 1e-3 * i
+    message.wrench.torque.z = -1e-3 * i
+    return message
+
+
+MAKERS = {'/' + COMMAND_TOPIC: (JointTrajectory, command),
+          '/' + JOINT_STATES_TOPIC: (JointState, joint_state),
+          '/' + WRENCH_TOPIC: (WrenchStamped, wrench)}
+
+
+def project_publishers(ros, recorders: int) -> dict:
+    """Publishers on the three topics, created one after another while the recorders run (so
+    the recorders must pick topics up as they appear), each matched by every recorder."""
+    publishers = {}
+    for topic, (msg_type, _) in MAKERS.items():
+        publishers[topic] = ros.publisher(msg_type, topic)
+        ros.wait_for_subscribers(publishers[topic], recorders, timeout=20.0)
+    return publishers
+
+
+def publish_paced(ros, publishers: dict, count: int, rate: float, extra=None) -> None:
+    """`count` messages per topic at `rate` Hz per topic; `extra(i)` runs after each round."""
+    start = time.monotonic()
+    for i in range(count):
+        for topic, publisher in publishers.items():
+            publisher.publish(MAKERS[topic][1](i))
+        if extra is not None:
+            extra(i)
+        ros.executor.spin_once(timeout_sec=0.0)
+        pause = start + (i + 1) / rate - time.monotonic()
+        if pause > 0.0:
+            time.sleep(pause)
+
+
+def ros_plain(value):
+    """An rclpy message as nested dicts/lists, in the shape of `plain`."""
+    if hasattr(value, 'get_fields_and_field_types'):
+        return {name: ros_plain(getattr(value, name))
+                for name in value.get_fields_and_field_types()}
+    if isinstance(value, (list, tuple, array.array, np.ndarray)):
+        return [ros_plain(item) for item in value]
+    return value
+
+
+def assert_content(messages: dict, count: int) -> None:
+    """Each project topic holds messages 0..count-1, in order, field for field."""
+    for topic, (_, make) in MAKERS.items():
+        received = [plain(message) for _, message in messages[topic]]
+        assert len(received) == count, topic
+        assert received == [ros_plain(make(i)) for i in range(count)], topic
+
+
+def offered_reliabilities(bag: Path) -> dict[str, list[str]]:
+    metadata = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    return {entry['topic_metadata']['name']: [
+        q['reliability'] for q in entry['topic_metadata']['offered_qos_profiles']]
+        for entry in metadata['topics_with_message_count']}
+
+
+# --- tests --------------------------------------------------------------------------------------
+
+
+def test_record_mcap_zero_loss_parameter_events_sigint(ros, tmp_path):
+    """300 Hz on the three topics for 2 s: every message in the bag, read by rosbags and by
+    the independent mcap readers; a parameter change lands on /parameter_events; SIGINT -> 0."""
+    bag = tmp_path / 'bag'
+    recorder = start_recorder(ros, bag)
+    ros.spin_until(lambda: ros.node.count_subscribers('/parameter_events') >= 1, 20.0,
+                   'the recorder on /parameter_events')
+    ros.node.declare_parameter('probe', 1.0)
+    publishers = project_publishers(ros, recorders=1)
+    count = 600
+
+    def change_parameter(i: int) -> None:
+        if i == count // 2:
+            ros.node.set_parameters([Parameter('probe', value=2.5)])
+
+    publish_paced(ros, publishers, count, rate=300.0, extra=change_parameter)
+    wait_for_live_count(ros, bag, 3 * count + 1)
+    assert recorder.stop(signal.SIGINT) == 0, recorder.log()
+    assert (bag / 'metadata.yaml').exists()
+
+    messages = read_bag(bag)
+    assert_content(messages, count)
+    changes = [(p.name, p.value.double_value) for _, event in messages['/parameter_events']
+               for p in event.changed_parameters]
+    assert ('probe', 2.5) in changes
+    independent = read_mcap_independently(bag)
+    for topic in PROJECT_TOPICS:
+        assert [m.header.frame_id for m in independent[topic]] == [
+            f'seq {i}' for i in range(count)], topic
+    assert [m.wrench.force.x for m in independent['/fin/wrench']] == [
+        1e-3 * i for i in range(count)]
+    # rosbag2's offered_qos_profiles: what the publishers offered (DATA_QOS is reliable).
+    qos = offered_reliabilities(bag)
+    for topic in PROJECT_TOPICS:
+        assert qos[topic] == ['reliable'], topic
+    with Reader(bag) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+    assert types['/joint_states'] == 'sensor_msgs/msg/JointState'
+    assert types['/peduncle/command'] == 'trajectory_msgs/msg/JointTrajectory'
+
+
+RECORDER_VARIANTS = [
+    # (name, arguments, stop signal)
+    ('sqlite3', ['--storage', 'sqlite3'], signal.SIGTERM),
+    ('sqlite3_file_zstd', ['--storage', 'sqlite3', '--compression-mode', 'file',
+                           '--compression-format', 'zstd'], signal.SIGINT),
+    ('mcap_message_zstd', ['--compression-mode', 'message', '--compression-format', 'zstd'],
+     signal.SIGTERM),
+    ('mcap_storage_zstd', ['--compression-mode', 'storage', '--compression-format', 'zstd'],
+     signal.SIGINT),
+    ('mcap_all', ['--all'], signal.SIGTERM),
+]
+
+
+def test_storages_compression_all_and_sigterm(ros, tmp_path):
+    """Five recorders at once on the same stream: SQLite3, zstd file/message/storage, --all;
+    each stopped by SIGINT or SIGTERM exits 0 and leaves a complete, lossless bag."""
+    recorders = {name: (start_recorder(ros, tmp_path / name, *args), sig)
+                 for name, args, sig in RECORDER_VARIANTS}
+    extra = ros.publisher(String, 'extra/topic')
+    publishers = project_publishers(ros, recorders=len(recorders))
+    ros.wait_for_subscribers(extra, 1, timeout=20.0)  # only the --all recorder wants it
+    count = 300
+    publish_paced(ros, publishers, count, rate=200.0,
+                  extra=lambda i: extra.publish(String(data=str(i))))
+    for name in recorders:
+        expected = 3 * count + (count if name == 'mcap_all' else 0)
+        wait_for_live_count(ros, tmp_path / name, expected)
+    for name, (recorder, sig) in recorders.items():
+        assert recorder.stop(sig) == 0, f'{name}:\n{recorder.log()}'
+
+    for name, _, _ in RECORDER_VARIANTS:
+        bag = tmp_path / name
+        messages = read_bag(bag)
+        assert_content(messages, count)
+        assert ('/extra/topic' in messages) == (name == 'mcap_all'), name
+        info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+        assert info['storage_identifier'] == ('sqlite3' if 'sqlite3' in name else 'mcap')
+        files = info['relative_file_paths']
+        if name == 'sqlite3_file_zstd':
+            assert files == [f'{name}.db3.zstd'] and info['compression_mode'] == 'file'
+        if name == 'mcap_message_zstd':
+            assert info['compression_mode'] == 'message'
+            assert info['compression_format'] == 'zstd'
+    all_messages = read_bag(tmp_path / 'mcap_all')
+    assert [m.data for _, m in all_messages['/extra/topic']] == [str(i) for i in range(count)]
+    with (tmp_path / 'mcap_storage_zstd' / 'mcap_storage_zstd.mcap').open('rb') as stream:
+        chunks = make_reader(stream).get_summary().chunk_indexes
+    assert chunks and {c.compression for c in chunks} == {'zstd'}
+    # The independent readers decode zstd chunks too (message mode is rosbag2's own format).
+    for name in ('mcap_storage_zstd', 'mcap_all'):
+        independent = read_mcap_independently(tmp_path / name)
+        assert [m.header.frame_id for m in independent['/joint_states']] == [
+            f'seq {i}' for i in range(count)], name
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_sigkill_loses_at_most_the_last_second(ros, tmp_path, storage):
+    """kill -9 mid-stream: after --recover, every message published more than 1 s before the
+    kill is in a complete bag, and what was recovered has no gap."""
+    bag = tmp_path / 'killed'
+    recorder = start_recorder(ros, bag, '--storage', storage, COMMAND_TOPIC)
+    publisher = ros.publisher(JointTrajectory, COMMAND_TOPIC)
+    ros.wait_for_subscribers(publisher, 1, timeout=20.0)
+    published_at = []
+    start = time.monotonic()
+    i = 0
+    while time.monotonic() - start < 3.0:
+        publisher.publish(command(i))
+        published_at.append(time.monotonic())
+        i += 1
+        ros.executor.spin_once(timeout_sec=0.0)
+        time.sleep(max(0.0, start + i / 200.0 - time.monotonic()))
+    killed_at = time.monotonic()
+    assert recorder.stop(signal.SIGKILL) == -signal.SIGKILL
+    assert not (bag / 'metadata.yaml').exists()
+
+    result = fishsim(ros, 'record', '--recover', str(bag))
+    assert result.returncode == 0, result.stderr
+    recovered = [int(m.header.frame_id.split()[1]) for _, m in read_bag(bag)['/peduncle/command']]
+    older = [seq for seq, t in enumerate(published_at) if t < killed_at - 1.0]
+    assert len(older) > 300
+    assert recovered == list(range(len(recovered)))  # a prefix of the stream, no gap
+    assert len(recovered) >= len(older)
+    # A complete bag is not "recovered" twice.
+    again = fishsim(ros, 'record', '--recover', str(bag))
+    assert again.returncode == 2
+    assert len(again.stderr.strip().splitlines()) == 1 and 'complete' in again.stderr
+
+
+def test_existing_output_refused_and_default_name(ros, tmp_path):
+    """An existing -o path: exit 2, one line, the data untouched. Without -o: ros2 bag's name."""
+    taken = tmp_path / 'taken'
+    taken.mkdir()
+    (taken / 'keep.txt').write_text('precious')
+    result = fishsim(ros, 'record', '-o', str(taken), '--duration', '1')
+    assert result.returncode == 2
+    assert len(result.stderr.strip().splitlines()) == 1 and 'exists' in result.stderr
+    assert [p.name for p in taken.iterdir()] == ['keep.txt']
+    assert (taken / 'keep.txt').read_text() == 'precious'
+
+    work = tmp_path / 'cwd'
+    work.mkdir()
+    result = fishsim(ros, 'record', '--duration', '1', cwd=work)
+    assert result.returncode == 0, result.stderr
+    [bag] = list(work.iterdir())
+    assert re.fullmatch(r'rosbag2_\d{4}_\d{2}_\d{2}-\d{2}_\d{2}_\d{2}', bag.name)
+    assert (bag / 'metadata.yaml').exists()
+
+
+@pytest.mark.parametrize('arguments, message', [
+    (['--storage', 'sqlite3', '--compression-mode', 'storage', '--compression-format', 'zstd'],
+     'MCAP only'),
+    (['--compression-mode', 'file'], 'needs --compression-format'),
+    (['--duration', '0'], 'duration'),
+    (['--all', 'joint_states'], '--all'),
+    (['--recover', '/nonexistent/bag'], 'not a bag directory'),
+])
+def test_bad_record_arguments_one_line(tmp_path, capsys, arguments, message):
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(['record', '-o', str(tmp_path / 'never'), *arguments])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert not (tmp_path / 'never').exists()
+
+
+def test_bag_writer_api_round_trip(tmp_path):
+    """BagWriter: add_topic/write/close, message_count, idempotent close, refuses a path."""
+    path = tmp_path / 'api'
+    with BagWriter(path, flush_period=None) as writer:
+        writer.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+        writer.add_topic('/text', 'std_msgs/msg/String', offered_qos=[DATA_QOS])
+        for i in range(5):
+            writer.write('/text', 1_000 + i, serialize_string(str(i)))
+        assert writer.message_count == 5
+        with pytest.raises(FishSimError, match='not added'):
+            writer.write('/unknown', 0, b'')
+    writer.close()
+    messages = read_bag(path)
+    assert [(t, m.data) for t, m in messages['/text']] == [(1_000 + i, str(i)) for i in range(5)]
+    assert messages['/joint_states'] == []
+    assert offered_reliabilities(path) == {'/joint_states': ['reliable'], '/text': ['reliable']}
+    with pytest.raises(FishSimError, match='exists'):
+        BagWriter(path)
+    with pytest.raises(FishSimError, match='message type'):
+        BagWriter(tmp_path / 'other').add_topic('/x', 'no_such_msgs/msg/Nothing')
+
+
+def serialize_string(text: str) -> bytes:
+    from rclpy.serialization import serialize_message
+    return serialize_message(String(data=text))
