@@ -21,6 +21,7 @@ Two entry points that agree to 1e-12:
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, fields
 from typing import NamedTuple
 
@@ -58,15 +59,25 @@ class FinParameters:
     def __post_init__(self) -> None:
         for field in fields(self):
             value = getattr(self, field.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
                 raise ValueError(f'{field.name} must be a number, got {value!r}')
             if not math.isfinite(value) or value <= 0.0:
                 raise ValueError(f'{field.name} must be finite and > 0, got {value!r}')
+        # Derived values, computed once: fin_state runs per message and reads them every call.
+        lever_arm = self.peduncle_length + 0.5 * self.fin_length  # r = l + b/2 [m]
+        half_chord = 0.5 * self.fin_length  # b/2 [m]
+        object.__setattr__(self, '_lever_arm', lever_arm)
+        object.__setattr__(self, '_half_chord', half_chord)
+        # c = C_D*rho*S/2 [kg/m], S = b*h
+        object.__setattr__(self, '_drag_factor', 0.5 * self.drag_coefficient * self.water_density
+                           * (self.fin_length * self.fin_height))
+        object.__setattr__(self, '_mass_lever', self.fin_mass * lever_arm)  # m*r [kg*m]
+        object.__setattr__(self, '_compliance', half_chord / self.joint_stiffness)  # b/2k [rad/N]
 
     @property
     def lever_arm(self) -> float:
         """r = l + b/2 [m]: joint axis to fin centre; eq. (2) neglects the fin's rotation."""
-        return self.peduncle_length + 0.5 * self.fin_length
+        return self._lever_arm
 
     @property
     def fin_area(self) -> float:
@@ -76,7 +87,7 @@ class FinParameters:
     @property
     def drag_factor(self) -> float:
         """c = C_D*rho*S/2 [kg/m], so that |F_D| = c*v^2*cos(phi) (eq. 5)."""
-        return 0.5 * self.drag_coefficient * self.water_density * self.fin_area
+        return self._drag_factor
 
 
 class FinState(NamedTuple):
@@ -98,6 +109,14 @@ class FinState(NamedTuple):
 def _check_finite(name: str, value: float) -> None:
     if not math.isfinite(value):
         raise ValueError(f'{name} must be finite, got {value!r}')
+
+
+def _number_array(name: str, value) -> np.ndarray:
+    """value as a float array; ValueError naming it for bools, strings, None and objects."""
+    array = np.asarray(value)
+    if array.dtype.kind not in 'iuf':
+        raise ValueError(f'{name} must be a number or an array of numbers, got {value!r}')
+    return array.astype(float, copy=False)
 
 
 def peduncle_kinematics(t, amplitude, frequency, neutral_angle=0.0):
@@ -174,18 +193,53 @@ def _critical_points(lo: float, hi: float, gamma: float) -> list[float]:
     return sorted(points)
 
 
+def _increasing_root(beta: float, gamma: float) -> float:
+    """The unique root when |gamma| < 1 (g' >= 1 - |gamma| > 0), on the bracket
+    [min(beta, beta - gamma), max(beta, beta - gamma)] where g(lo) < 0 < g(hi).
+
+    The same safeguarded Newton as `_monotone_root`, unrolled for the common case of a
+    per-message call. One fixed-point step from phi = beta starts it inside the bracket, close to
+    the root: two or three Newton steps then reach 1e-12.
+    """
+    if gamma > 0.0:
+        lo, hi = beta - gamma, beta
+    else:
+        lo, hi = beta, beta - gamma
+    cos_phi = math.cos(beta)
+    phi = beta - gamma * cos_phi * cos_phi
+    for _ in range(MAX_ITERATIONS):
+        cos_phi = math.cos(phi)
+        g = phi - beta + gamma * cos_phi * cos_phi
+        if g < 0.0:
+            lo = phi
+        elif g > 0.0:
+            hi = phi
+        else:
+            return phi
+        step = g / (1.0 - 2.0 * gamma * math.sin(phi) * cos_phi)  # slope >= 1 - |gamma| > 0
+        if abs(step) < PHI_TOLERANCE:  # converged on a Newton step: the error is ~step^2
+            return phi - step
+        candidate = phi - step
+        if not lo < candidate < hi:
+            candidate = 0.5 * (lo + hi)
+            if candidate == lo or candidate == hi:  # the bracket is down to adjacent floats
+                return candidate
+        phi = candidate
+    raise DeflectionError(f'eq. (8) did not converge (beta={beta!r}, gamma={gamma!r})')
+
+
 def solve_deflection(beta: float, gamma: float) -> tuple[float, bool]:
-    """Solve g(phi) = phi - beta + gamma*cos(phi)^2 = 0; returns (phi [rad], multiple_roots)."""
+    """Solve g(phi) = phi - beta + gamma*cos(phi)^2 = 0; returns (phi [rad], multiple_roots).
+
+    beta = (b/2k)*F_m [rad], gamma = (b/2k)*c*v*|v| [rad] (see the section comment).
+    """
     if not (math.isfinite(beta) and math.isfinite(gamma)):
         raise DeflectionError(f'eq. (8) needs finite inputs (beta={beta!r}, gamma={gamma!r})')
-    lo, hi = min(beta, beta - gamma), max(beta, beta - gamma)
-    if lo == hi:
+    if beta - gamma == beta:  # empty bracket: gamma is below beta's rounding
         return beta, False
-    if abs(gamma) < 1.0:
-        # One fixed-point step from phi = beta starts Newton inside the bracket, close to the root.
-        cos_beta = math.cos(beta)
-        start = beta - gamma * cos_beta * cos_beta
-        return _monotone_root(lo, hi, True, beta, gamma, start), False  # g' > 0: g(lo) < 0
+    if -1.0 < gamma < 1.0:
+        return _increasing_root(beta, gamma), False
+    lo, hi = min(beta, beta - gamma), max(beta, beta - gamma)
     edges = [lo, *_critical_points(lo, hi, gamma), hi]
     values = [_residual(edge, beta, gamma) for edge in edges]
     roots = []
@@ -197,51 +251,49 @@ def solve_deflection(beta: float, gamma: float) -> tuple[float, bool]:
     if values[-1] == 0.0:
         roots.append(hi)
     if not roots:
-        raise DeflectionError(f'eq. (8) has no root in its bracket (beta={beta!r}, gamma={gamma!r})')
+        raise DeflectionError(
+            f'eq. (8) has no root in its bracket (beta={beta!r}, gamma={gamma!r})')
     distinct = sorted(set(roots), key=abs)
     return distinct[0], len(distinct) > 1
 
 
-def fin_state(params: FinParameters, theta: float, theta_dot: float, theta_ddot: float) -> FinState:
+def fin_state(params: FinParameters, theta: float, theta_dot: float,
+              theta_ddot: float) -> FinState:
     """Eqs. (2)-(9) for one sample, pure `math` (the per-message path of sim_node).
 
     theta [rad], theta_dot [rad/s], theta_ddot [rad/s^2] of the peduncle (eq. 1 or a command).
     Raises ValueError for a non-finite input.
     """
-    _check_finite('theta', theta)
-    _check_finite('theta_dot', theta_dot)
-    _check_finite('theta_ddot', theta_ddot)
-    r = params.lever_arm
-    c = params.drag_factor
-    half_chord = 0.5 * params.fin_length
+    if not math.isfinite(theta + theta_dot + theta_ddot):  # one test for the common case
+        _check_finite('theta', theta)
+        _check_finite('theta_dot', theta_dot)
+        _check_finite('theta_ddot', theta_ddot)
+    r = params._lever_arm
     velocity = r * theta_dot  # eq. (2): v = theta_dot*(l + b/2)  [m/s]
-    inertia_force = -params.fin_mass * r * theta_ddot  # eq. (4), d'Alembert: F_m = -m*r*theta_ddot [N]
-    drag_magnitude = c * velocity * abs(velocity)  # c*v*|v| [N], signed with v
-    compliance = half_chord / params.joint_stiffness  # (b/2)/k [rad/N]
+    inertia_force = -params._mass_lever * theta_ddot  # eq. (4), d'Alembert: -m*r*theta_ddot [N]
+    drag_magnitude = params._drag_factor * velocity * abs(velocity)  # c*v*|v| [N], signed with v
+    compliance = params._compliance  # (b/2)/k [rad/N]
     phi, multiple = solve_deflection(compliance * inertia_force, compliance * drag_magnitude)
     cos_phi = math.cos(phi)
     resistance = -drag_magnitude * cos_phi  # eq. (5): F_D = -(1/2)*C_D*rho*S*v*|v|*cos(phi) [N]
-    joint_torque = (inertia_force + resistance * cos_phi) * half_chord  # eq. (7) [N*m]
     alpha = theta + phi  # eq. (3) [rad]
-    thrust = -drag_magnitude * math.sin(alpha)  # eq. (9): F_T = -(1/2)*C_D*rho*S*v*|v|*sin(alpha) [N]
-    power = -resistance * velocity  # eq. (6) integrand: P_D = -F_D*v >= 0 [W]
-    drive_torque = -r * (inertia_force + resistance)  # torque the drive applies [N*m]
+    # Positional, in FinState's field order (keywords cost a microsecond per call).
     return FinState(
-        phi=phi,
-        alpha=alpha,
-        velocity=velocity,
-        inertia_force=inertia_force,
-        resistance=resistance,
-        joint_torque=joint_torque,
-        thrust=thrust,
-        power=power,
-        drive_torque=drive_torque,
-        large_deflection=abs(phi) > SMALL_DEFLECTION_LIMIT,
-        multiple_roots=multiple,
+        phi,
+        alpha,
+        velocity,
+        inertia_force,
+        resistance,
+        (inertia_force + resistance * cos_phi) * params._half_chord,  # eq. (7): T_k [N*m]
+        -drag_magnitude * math.sin(alpha),  # eq. (9): F_T = -(1/2)*C_D*rho*S*v*|v|*sin(alpha) [N]
+        -resistance * velocity,  # eq. (6) integrand: P_D = -F_D*v >= 0 [W]
+        -r * (inertia_force + resistance),  # tau_drive, torque the drive applies [N*m]
+        abs(phi) > SMALL_DEFLECTION_LIMIT,  # large_deflection
+        multiple,  # multiple_roots
     )
 
 
-def _params_arrays(params: FinParameters | dict):
+def _params_arrays(params: FinParameters | dict) -> dict[str, np.ndarray]:
     """Parameters as float arrays; a dict may hold arrays (grids) under FinParameters' names."""
     if isinstance(params, FinParameters):
         return {f.name: np.asarray(getattr(params, f.name), dtype=float) for f in fields(params)}
@@ -251,36 +303,39 @@ def _params_arrays(params: FinParameters | dict):
         raise ValueError(f'unknown fin parameter(s): {", ".join(sorted(unknown))}')
     out = {}
     for f in fields(FinParameters):
-        value = np.asarray(params.get(f.name, getattr(defaults, f.name)), dtype=float)
+        value = _number_array(f.name, params.get(f.name, getattr(defaults, f.name)))
         if not np.all(np.isfinite(value)) or np.any(value <= 0.0):
             raise ValueError(f'{f.name} must be finite and > 0 everywhere')
         out[f.name] = value
     return out
 
 
-def _solve_deflection_vector(beta: np.ndarray, gamma: np.ndarray):
-    """Vectorised eq. (8): the same safeguarded Newton as `solve_deflection` where |gamma| < 1
-    (g increasing, one root), the scalar solver for the rare folded samples."""
-    phi = np.empty_like(beta)
-    multiple = np.zeros(beta.shape, dtype=bool)
-    folded = np.abs(gamma) >= 1.0
-    b, g = beta[~folded], gamma[~folded]
-    lo, hi = np.minimum(b, b - g), np.maximum(b, b - g)
-    x = b - g * np.cos(b) ** 2
-    result = np.where(lo == hi, b, x)
-    todo = np.nonzero(lo < hi)[0]
-    x, b, g, lo, hi = x[todo], b[todo], g[todo], lo[todo], hi[todo]
+#: Plain (unsafeguarded) Newton steps tried on all samples at once before the safeguarded
+#: solver takes over the few that have not converged (|gamma| close to 1, where g' nearly
+#: vanishes); 2-4 steps are typical.
+PLAIN_NEWTON_STEPS = 8
+
+
+def _safeguarded_newton_vector(beta: np.ndarray, gamma: np.ndarray, x: np.ndarray,
+                               lo: np.ndarray, hi: np.ndarray,
+                               lo_negative: np.ndarray | bool) -> np.ndarray:
+    """`_monotone_root` on 1-D arrays: safeguarded Newton from x on [lo, hi], where g changes sign
+    once (g(lo) < 0 where lo_negative); samples leave the loop as they converge."""
+    result = np.empty_like(x)
+    lo_negative = np.broadcast_to(lo_negative, x.shape)
+    todo = np.arange(x.size)
     for _ in range(MAX_ITERATIONS):
         if todo.size == 0:
-            break
+            return result
         cos_x = np.cos(x)
-        res = x - b + g * cos_x * cos_x
-        negative = res < 0.0
-        lo = np.where(negative, x, lo)
-        hi = np.where(negative, hi, x)
-        slope = 1.0 - 2.0 * g * np.sin(x) * cos_x
-        step = res / slope  # slope >= 1 - |gamma| > 0 here
-        candidate = x - step
+        res = x - beta + gamma * cos_x * cos_x
+        on_lo_side = (res < 0.0) == lo_negative
+        lo = np.where(on_lo_side, x, lo)
+        hi = np.where(on_lo_side, hi, x)
+        slope = 1.0 - 2.0 * gamma * np.sin(x) * cos_x
+        with np.errstate(divide='ignore', invalid='ignore'):  # slope = 0: bisect, as the scalar
+            step = res / slope
+        candidate = np.where(res == 0.0, x, x - step)
         converged = (res == 0.0) | (np.abs(step) < PHI_TOLERANCE)
         midpoint = 0.5 * (lo + hi)
         outside = ~converged & ~((lo < candidate) & (candidate < hi))
@@ -289,13 +344,130 @@ def _solve_deflection_vector(beta: np.ndarray, gamma: np.ndarray):
         done = converged | stalled
         result[todo[done]] = candidate[done]
         keep = ~done
-        todo, x, b, g, lo, hi = todo[keep], candidate[keep], b[keep], g[keep], lo[keep], hi[keep]
-    else:
-        raise DeflectionError('eq. (8) did not converge for some samples')
-    phi[~folded] = result
-    for index in zip(*np.nonzero(folded)):
-        phi[index], multiple[index] = solve_deflection(float(beta[index]), float(gamma[index]))
-    return phi, multiple
+        todo, x, beta, gamma = todo[keep], candidate[keep], beta[keep], gamma[keep]
+        lo, hi, lo_negative = lo[keep], hi[keep], lo_negative[keep]
+    raise DeflectionError('eq. (8) did not converge for some samples')
+
+
+def _increasing_root_vector(beta: np.ndarray, gamma: np.ndarray) -> np.ndarray:
+    """`_increasing_root` on 1-D arrays with |gamma| < 1 (one root).
+
+    Plain Newton on every sample at once, in place (no safeguards, no bookkeeping), from the same
+    fixed-point start. It stops when the next Newton step is below PHI_TOLERANCE for every
+    sample: either the last step was, or its bound says so. Newton's error after a step s is
+    |g''/(2g')|*s^2 <= kappa*s^2 with kappa = |gamma|/(1 - |gamma|) (|g''| <= 2|gamma|,
+    g' >= 1 - |gamma|); the factor 2 covers s differing from the error before the step. That
+    saves the confirming iteration the scalar solver spends; the two agree to ~1e-16.
+    Any point where the Newton step is that small is the root: all roots of g lie in the bracket
+    and there is only one. Samples not converged after PLAIN_NEWTON_STEPS (inf/NaN included) are
+    solved again by the safeguarded solver.
+    """
+    if beta.size == 0:
+        return np.empty_like(beta)
+    largest_gamma = float(np.max(np.abs(gamma)))
+    kappa = largest_gamma / (1.0 - largest_gamma)
+    x = np.cos(beta)
+    np.multiply(x, x, out=x)
+    x *= gamma
+    np.subtract(beta, x, out=x)  # x = beta - gamma*cos(beta)^2
+    cos_x = np.empty_like(x)
+    step = np.empty_like(x)
+    slope = np.empty_like(x)
+    with np.errstate(all='ignore'):  # a diverging sample becomes inf/nan and is redone below
+        for _ in range(PLAIN_NEWTON_STEPS):
+            np.cos(x, out=cos_x)
+            np.sin(x, out=slope)
+            slope *= cos_x
+            slope *= gamma
+            slope *= -2.0
+            slope += 1.0  # g' = 1 - 2*gamma*sin(x)*cos(x)
+            cos_x *= cos_x
+            cos_x *= gamma
+            np.subtract(x, beta, out=step)
+            step += cos_x  # g = x - beta + gamma*cos(x)^2
+            step /= slope
+            x -= step
+            np.abs(step, out=step)
+            largest_step = float(step.max())  # NaN propagates: NaN < tolerance is False
+            if largest_step < PHI_TOLERANCE or 2.0 * kappa * largest_step**2 < PHI_TOLERANCE:
+                break
+        failed = ~((step < PHI_TOLERANCE) | (2.0 * kappa * step * step < PHI_TOLERANCE))
+    x = np.where(beta - gamma == beta, beta, x)  # empty bracket: phi = beta, as the scalar
+    if np.any(failed):
+        index = np.nonzero(failed & (beta - gamma != beta))[0]
+        b, g = beta[index], gamma[index]
+        lo, hi = np.minimum(b, b - g), np.maximum(b, b - g)
+        start = b - g * np.cos(b) ** 2
+        x[index] = _safeguarded_newton_vector(b, g, start, lo, hi, True)
+    return x
+
+
+def _folded_roots_vector(beta: np.ndarray, gamma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The folded branch of `solve_deflection` on 1-D arrays with |gamma| >= 1.
+
+    As the scalar: split each bracket at the critical points of g (sin(2*phi) = 1/gamma) into
+    monotone pieces, find the root of every piece where g changes sign (same Newton, same start),
+    take the root of smallest |phi| and flag samples with more than one distinct root. Samples
+    with fewer critical points are padded with zero-width pieces at hi, which hold no root.
+    """
+    lo, hi = np.minimum(beta, beta - gamma), np.maximum(beta, beta - gamma)
+    base = 0.5 * np.arcsin(1.0 / gamma)
+    points = []
+    for first in (base, 0.5 * np.pi - base):
+        point = first + np.ceil((lo - first) / np.pi) * np.pi
+        count = int(np.max(np.ceil((hi - point) / np.pi))) + 1
+        for _ in range(max(count, 0)):
+            points.append(np.where((lo < point) & (point < hi), point, hi))
+            point = point + np.pi  # accumulated as in the scalar loop
+    inner = np.sort(np.stack(points, axis=1), axis=1) if points else np.empty((beta.size, 0))
+    edges = np.concatenate((lo[:, None], inner, hi[:, None]), axis=1)
+    cos_edges = np.cos(edges)
+    values = edges - beta[:, None] + gamma[:, None] * cos_edges * cos_edges
+    a, b, g_a, g_b = edges[:, :-1], edges[:, 1:], values[:, :-1], values[:, 1:]
+    roots = np.full((beta.size, a.shape[1] + 1), np.nan)
+    at_left_edge = g_a == 0.0
+    roots[:, :-1][at_left_edge] = a[at_left_edge]
+    crossing = ~at_left_edge & ((g_a < 0.0) != (g_b < 0.0))
+    rows, columns = np.nonzero(crossing)
+    piece_a, piece_b = a[rows, columns], b[rows, columns]
+    roots[rows, columns] = _safeguarded_newton_vector(
+        beta[rows], gamma[rows], 0.5 * (piece_a + piece_b), piece_a, piece_b,
+        g_a[rows, columns] < 0.0)
+    at_hi = values[:, -1] == 0.0
+    roots[at_hi, -1] = hi[at_hi]
+    found = ~np.isnan(roots)
+    if not np.all(np.any(found, axis=1)):
+        raise DeflectionError('eq. (8) has no root in its bracket for some samples')
+    smallest = np.argmin(np.where(found, np.abs(roots), np.inf), axis=1)
+    phi = roots[np.arange(beta.size), smallest]
+    ordered = np.sort(roots, axis=1)  # NaN last
+    distinct = np.sum(found, axis=1) - np.sum(ordered[:, 1:] == ordered[:, :-1], axis=1)
+    return phi, distinct > 1
+
+
+#: Samples solved together: a block's working arrays stay in the CPU cache (the folded solver
+#: holds ~10 arrays of (block, pieces)), which is 2-3 times faster than whole 1e6-sample arrays.
+BLOCK_SAMPLES = 8192
+
+
+def _solve_deflection_vector(beta: np.ndarray, gamma: np.ndarray):
+    """Vectorised `solve_deflection`: returns (phi [rad], multiple_roots) of beta's shape."""
+    beta_flat, gamma_flat = beta.ravel(), gamma.ravel()
+    phi = np.empty_like(beta_flat)
+    multiple = np.zeros(beta_flat.shape, dtype=bool)
+    for start in range(0, beta_flat.size, BLOCK_SAMPLES):
+        block = slice(start, start + BLOCK_SAMPLES)
+        b, g = beta_flat[block], gamma_flat[block]
+        folded = np.abs(g) >= 1.0
+        if not np.any(folded):
+            phi[block] = _increasing_root_vector(b, g)
+            continue
+        phi_block = np.empty_like(b)
+        multiple_block = np.zeros(b.shape, dtype=bool)
+        phi_block[~folded] = _increasing_root_vector(b[~folded], g[~folded])
+        phi_block[folded], multiple_block[folded] = _folded_roots_vector(b[folded], g[folded])
+        phi[block], multiple[block] = phi_block, multiple_block
+    return phi.reshape(beta.shape), multiple.reshape(beta.shape)
 
 
 def fin_response(params: FinParameters | dict, theta, theta_dot, theta_ddot) -> FinState:
@@ -305,10 +477,12 @@ def fin_response(params: FinParameters | dict, theta, theta_dot, theta_ddot) -> 
     whose fields are arrays of the broadcast shape. Agrees with `fin_state` to 1e-12.
     """
     p = _params_arrays(params)
-    theta, theta_dot, theta_ddot = (np.asarray(x, dtype=float) for x in (theta, theta_dot, theta_ddot))
-    for name, value in (('theta', theta), ('theta_dot', theta_dot), ('theta_ddot', theta_ddot)):
-        if not np.all(np.isfinite(value)):
+    samples = {'theta': theta, 'theta_dot': theta_dot, 'theta_ddot': theta_ddot}
+    for name, value in samples.items():
+        samples[name] = _number_array(name, value)
+        if not np.all(np.isfinite(samples[name])):
             raise ValueError(f'{name} must be finite everywhere')
+    theta, theta_dot, theta_ddot = samples.values()
     r = p['peduncle_length'] + 0.5 * p['fin_length']
     c = 0.5 * p['drag_coefficient'] * p['water_density'] * p['fin_length'] * p['fin_height']
     half_chord = 0.5 * p['fin_length']
@@ -317,8 +491,9 @@ def fin_response(params: FinParameters | dict, theta, theta_dot, theta_ddot) -> 
     drag_magnitude = c * velocity * np.abs(velocity)  # c*v*|v| [N]
     compliance = half_chord / p['joint_stiffness']  # (b/2)/k [rad/N]
     shape = np.broadcast_shapes(theta.shape, velocity.shape, inertia_force.shape, compliance.shape)
-    beta = np.broadcast_to(compliance * inertia_force, shape).astype(float)
-    gamma = np.broadcast_to(compliance * drag_magnitude, shape).astype(float)
+    # Contiguous, of the full shape (a copy only where parameters or samples broadcast).
+    beta = np.ascontiguousarray(np.broadcast_to(compliance * inertia_force, shape))
+    gamma = np.ascontiguousarray(np.broadcast_to(compliance * drag_magnitude, shape))
     phi, multiple = _solve_deflection_vector(beta, gamma)
     cos_phi = np.cos(phi)
     resistance = -drag_magnitude * cos_phi  # eq. (5) [N]
@@ -381,20 +556,26 @@ def simulate_cycles(
     amplitude [rad], frequency [Hz] and parameter fields may be arrays (a grid): the time axis is
     appended last, so `cycle_statistics(state)` reduces over it.
     """
-    if samples_per_cycle < 4:
-        raise ValueError(f'samples_per_cycle must be >= 4, got {samples_per_cycle!r}')
-    amplitude = np.asarray(amplitude, dtype=float)
-    frequency = np.asarray(frequency, dtype=float)
+    for name, count, least in (('samples_per_cycle', samples_per_cycle, 4), ('cycles', cycles, 1)):
+        if isinstance(count, (bool, np.bool_)) or not isinstance(count, numbers.Integral):
+            raise ValueError(f'{name} must be an integer, got {count!r}')
+        if count < least:
+            raise ValueError(f'{name} must be >= {least}, got {count!r}')
+    amplitude = _number_array('amplitude', amplitude)
+    frequency = _number_array('frequency', frequency)
+    neutral_angle = _number_array('neutral_angle', neutral_angle)
     if not np.all(np.isfinite(frequency)) or np.any(frequency <= 0.0):
-        raise ValueError('frequency must be finite and > 0')
+        raise ValueError('frequency must be finite and > 0 [Hz]')
     if not np.all(np.isfinite(amplitude)):
-        raise ValueError('amplitude must be finite')
+        raise ValueError('amplitude must be finite [rad]')
+    if not np.all(np.isfinite(neutral_angle)):
+        raise ValueError('neutral_angle must be finite [rad]')
     n = samples_per_cycle * cycles
     fraction = np.arange(n) / samples_per_cycle  # time in periods
     t = fraction / frequency[..., None]
     theta, theta_dot, theta_ddot = peduncle_kinematics(
-        t, amplitude[..., None], frequency[..., None], np.asarray(neutral_angle)[..., None])
+        t, amplitude[..., None], frequency[..., None], neutral_angle[..., None])
     if isinstance(params, dict):
-        params = {name: np.asarray(value, dtype=float)[..., None] for name, value in params.items()}
+        params = {name: np.asarray(value)[..., None] for name, value in params.items()}
     state = fin_response(params, theta, theta_dot, theta_ddot)
     return t, theta, state
