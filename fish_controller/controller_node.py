@@ -7,11 +7,12 @@ import sys
 from builtin_interfaces.msg import Duration
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from fish_controller.oscillator import Oscillator
-from fish_sim.ros_common import (COMMAND_TOPIC, DATA_QOS, float_descriptor, run_node,
-                                 string_descriptor)
+from fish_sim.ros_common import (COMMAND_TOPIC, DATA_QOS, StartupError, float_descriptor,
+                                 run_node, string_descriptor)
 
 #: The oscillator's knobs: parameter name -> (description, low, high, default).
 KNOBS = {
@@ -31,9 +32,13 @@ class ControllerNode(Node):
         for name, (description, low, high, default) in KNOBS.items():
             self.declare_parameter(name, default, float_descriptor(description, low, high))
         self.declare_parameter('rate', 200.0, float_descriptor(
-            'command rate [Hz]; a change restarts the timer', 1.0, 5000.0))
+            'command rate [Hz] (node clock); a change restarts the timer', 1.0, 5000.0))
         self.declare_parameter('joint_name', 'peduncle_joint', string_descriptor(
-            'name of the driven joint in the command, non-empty'))
+            'name of the driven joint in the command [-], non-empty'))
+        # Values from a params file or -p passed the descriptors only: check them like a set.
+        reason = self._check_parameters({})
+        if reason is not None:
+            raise StartupError(reason)
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.add_post_set_parameters_callback(self.on_parameters_set)
 
@@ -42,20 +47,31 @@ class ControllerNode(Node):
         self._publisher = self.create_publisher(JointTrajectory, COMMAND_TOPIC, DATA_QOS)
         self._timer = self.create_timer(1.0 / self.get_parameter('rate').value, self.on_timer)
 
-    def on_set_parameters(self, parameters) -> SetParametersResult:
-        """Checks the descriptors cannot express (open bounds, non-empty names)."""
-        for parameter in parameters:
-            if parameter.name == 'frequency' and not parameter.value > 0.0:
-                return SetParametersResult(
-                    successful=False, reason=f'frequency must be > 0 Hz, got {parameter.value}')
-            if parameter.name == 'joint_name' and not str(parameter.value).strip():
-                return SetParametersResult(successful=False, reason='joint_name must not be empty')
-            if isinstance(parameter.value, float) and not math.isfinite(parameter.value):
-                return SetParametersResult(
-                    successful=False, reason=f'{parameter.name} must be finite')
+    def _check_parameters(self, changes: dict) -> str | None:
+        """Why the current values updated with `changes` are unusable, or None.
+
+        Catches what the descriptors' inclusive ranges cannot express: the open bound f > 0,
+        NaN (it passes a FloatingPointRange) and an empty joint name.
+        """
+        names = (*KNOBS, 'rate', 'joint_name')
+        values = {name: changes.get(name, self.get_parameter(name).value) for name in names}
+        for name in (*KNOBS, 'rate'):
+            if not math.isfinite(values[name]):
+                return f'{name} must be finite, got {values[name]!r}'
+        if not values['frequency'] > 0.0:
+            return f'frequency must be > 0 Hz, got {values["frequency"]!r}'
+        if not str(values['joint_name']).strip():
+            return 'joint_name must not be empty'
+        return None
+
+    def on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        reason = self._check_parameters({p.name: p.value for p in parameters})
+        if reason is not None:
+            return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
-    def on_parameters_set(self, parameters) -> None:
+    def on_parameters_set(self, parameters: list[Parameter]) -> None:
+        """Applies accepted values: knobs ramp from the current theta (oscillator.py)."""
         names = {parameter.name for parameter in parameters}
         if names & KNOBS.keys():
             now = self._now()
@@ -76,7 +92,8 @@ class ControllerNode(Node):
         try:
             theta, theta_dot, theta_ddot = self._oscillator.sample(t)
         except ValueError:  # time went backwards: a replayed /clock looped, or sim time reset
-            self.get_logger().warning(f'clock jumped back to {t:.6f} s: eq. (1) restarts at phase 0')
+            self.get_logger().warning(
+                f'clock jumped back to {t:.6f} s: eq. (1) restarts at phase 0')
             self._oscillator.reset()
             theta, theta_dot, theta_ddot = self._oscillator.sample(t)
         message = JointTrajectory()
@@ -88,7 +105,7 @@ class ControllerNode(Node):
         self._publisher.publish(message)
 
 
-def main(args=None) -> None:
+def main(args: list[str] | None = None) -> None:
     sys.exit(run_node(ControllerNode, args))
 
 

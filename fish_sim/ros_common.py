@@ -1,11 +1,13 @@
 """What every node of the package shares: QoS, topic names, parameter descriptors, `main()`."""
 from __future__ import annotations
 
+import signal
 import sys
+from types import FrameType
 from typing import Callable
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -19,49 +21,74 @@ COMMAND_TOPIC = 'peduncle/command'
 JOINT_STATES_TOPIC = 'joint_states'
 WRENCH_TOPIC = 'fin/wrench'
 
+#: [s] how long the spin loop may block before it looks at the stop-signal flag again.
+SIGNAL_POLL_PERIOD = 0.1
 
-def float_descriptor(description: str, low: float, high: float,
-                     read_only: bool = False) -> ParameterDescriptor:
-    """A double parameter with an inclusive range that rclpy enforces itself."""
+
+def float_descriptor(description: str, low: float, high: float) -> ParameterDescriptor:
+    """A double parameter with an inclusive range that rclpy enforces itself (NaN passes it)."""
     return ParameterDescriptor(
         description=description,
-        floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)],
-        read_only=read_only)
-
-
-def int_descriptor(description: str, low: int, high: int) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        description=description, integer_range=[IntegerRange(from_value=low, to_value=high, step=0)])
+        floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)])
 
 
 def string_descriptor(description: str) -> ParameterDescriptor:
     return ParameterDescriptor(description=description)
 
 
-def run_node(node_factory: Callable[[], Node], args=None) -> int:
+class StartupError(ValueError):
+    """A node cannot start with the parameters it was given; the message says why."""
+
+
+class StopSignals:
+    """Records SIGINT/SIGTERM instead of raising, so no exception can interrupt rclpy mid-call.
+
+    Installed before `rclpy.init()`: rclpy's own handlers then chain to these (after shutting the
+    context down). Python's default SIGINT handler raises KeyboardInterrupt wherever the main
+    thread is; inside a pybind11 argument conversion that surfaces as a RuntimeError
+    ("Unable to convert call argument") while the context is still up, which no `rclpy.ok()`
+    check can tell from a real failure.
+    """
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, self._on_signal)
+
+    def _on_signal(self, signum: int, frame: FrameType | None) -> None:
+        self.received = signum
+
+
+def run_node(node_factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """The Jazzy `main()` body, made to exit 0 on every SIGINT/SIGTERM.
 
     rclpy's signal handler shuts the context down; a publish or the executor's wait set can then
     raise RCLError ("publisher's context is invalid", "failed to initialize wait set") before
-    KeyboardInterrupt/ExternalShutdownException arrives (ros2/ros2cli#854). An error once the
-    context is shut down is the shutdown itself, not a failure; while it is up, it is re-raised.
-    A node that cannot start (e.g. a parameter file value out of range) prints one line, exits 2.
+    ExternalShutdownException arrives (ros2/ros2cli#854). An error once a stop signal arrived or
+    the context is down is the shutdown itself, not a failure; otherwise it is re-raised. The
+    spin loop also checks the signal flag, for a signal that came before rclpy's handlers were
+    installed. A node that cannot start (a parameter file value out of range, bad --ros-args)
+    prints one line and exits 2.
     """
-    rclpy.init(args=args)
+    stop = StopSignals()
     node = None
     try:
+        rclpy.init(args=args)
         node = node_factory()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
+        while stop.received is None and rclpy.ok():
+            executor.spin_once(timeout_sec=SIGNAL_POLL_PERIOD)
+    except ExternalShutdownException:
         pass
     except Exception as error:  # noqa: BLE001 - see the docstring
-        if node is None and rclpy.ok():
-            print(f'error: cannot start: {error}', file=sys.stderr)
-            return 2
-        if rclpy.ok():
-            raise
+        if stop.received is None:
+            if node is None:
+                what = '' if isinstance(error, StartupError) else f'{type(error).__name__}: '
+                print(f'error: cannot start: {what}{error}', file=sys.stderr)
+                return 2
+            if rclpy.ok():
+                raise
     finally:
         if node is not None:
             try:

@@ -3,18 +3,23 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from dataclasses import replace
+from typing import NamedTuple
 
+from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from fish_sim.model import SMALL_DEFLECTION_LIMIT, FinParameters, fin_state
+from fish_sim.model import SMALL_DEFLECTION_LIMIT, FinParameters, FinState, fin_state
 from fish_sim.ros_common import (COMMAND_TOPIC, DATA_QOS, JOINT_STATES_TOPIC, WRENCH_TOPIC,
-                                 float_descriptor, run_node, string_descriptor)
+                                 StartupError, float_descriptor, run_node,
+                                 string_descriptor)
 
 #: Model parameters: ROS name == FinParameters field -> (description, upper bound). All are > 0.
 MODEL_PARAMETERS = {
@@ -28,14 +33,42 @@ MODEL_PARAMETERS = {
 }
 
 NAME_PARAMETERS = {
-    'frame_id': ('base_link', 'frame of fin/wrench (REP-103 body frame), non-empty'),
-    'peduncle_joint': ('peduncle_joint', 'driven joint name expected in commands, non-empty'),
-    'fin_joint': ('caudal_fin_joint', 'name of the passive fin joint in joint_states, non-empty'),
+    'frame_id': ('base_link', 'frame of fin/wrench (REP-103 body frame) [-], non-empty'),
+    'peduncle_joint': ('peduncle_joint', 'driven joint name expected in commands [-], non-empty'),
+    'fin_joint': ('caudal_fin_joint',
+                  'name of the passive fin joint in joint_states [-], non-empty, '
+                  'not the peduncle joint'),
 }
+
+#: [s] wall time between two warnings about dropped commands of the same kind.
+DROP_WARNING_PERIOD = 1.0
 
 
 class CommandError(ValueError):
-    """A command that cannot be used; the message says why."""
+    """A command that cannot be used; `kind` groups the warnings, the message says why."""
+
+    def __init__(self, kind: str, message: str) -> None:
+        super().__init__(message)
+        self.kind = kind
+
+
+class Command(NamedTuple):
+    """The peduncle joint's sample in one command (derivatives None when not sent)."""
+
+    stamp: TimeMsg
+    time_ns: int  # the stamp in ns, or the time of receipt for an unstamped command
+    theta: float  # [rad]
+    theta_dot: float | None  # [rad/s]
+    theta_ddot: float | None  # [rad/s^2]
+
+
+class Sample(NamedTuple):
+    """What the next command's backward differences need from the last accepted one."""
+
+    time_ns: int
+    theta: float  # [rad]
+    theta_dot: float | None  # [rad/s]; None when it was neither sent nor estimable
+    phi: float  # [rad]
 
 
 class SimNode(Node):
@@ -51,13 +84,18 @@ class SimNode(Node):
             self.declare_parameter(name, default, string_descriptor(description))
         self.declare_parameter('command_timeout', 0.5, float_descriptor(
             'warn once when no command arrived for this long [s], > 0', 0.0, 3600.0))
+        # Values from a params file or -p passed the descriptors only: check them like a set.
+        reason = self._check_parameters({})
+        if reason is not None:
+            raise StartupError(reason)
+        self._read_parameters()
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.add_post_set_parameters_callback(self.on_parameters_set)
-        self._read_parameters()
 
-        self._previous: tuple[int, float, float, float] | None = None  # (t_ns, theta, dot, phi)
+        self._previous: Sample | None = None
         self._last_command_time: Time | None = None
         self._timeout_warned = False
+        self._drops: dict[str, tuple[float, int]] = {}  # kind -> (last warning [s], unreported)
 
         self._joint_states = self.create_publisher(JointState, JOINT_STATES_TOPIC, DATA_QOS)
         self._wrench = self.create_publisher(WrenchStamped, WRENCH_TOPIC, DATA_QOS)
@@ -74,25 +112,36 @@ class SimNode(Node):
         self._fin_joint = self.get_parameter('fin_joint').value
         self._timeout = self.get_parameter('command_timeout').value
 
-    def on_set_parameters(self, parameters) -> SetParametersResult:
-        """Rejects what the descriptors' inclusive ranges let through: zero, NaN, empty names."""
-        changes = {}
-        for parameter in parameters:
-            if parameter.name in MODEL_PARAMETERS:
-                changes[parameter.name] = parameter.value
-            elif parameter.name in NAME_PARAMETERS and not str(parameter.value).strip():
-                return SetParametersResult(successful=False,
-                                           reason=f'{parameter.name} must not be empty')
-            elif parameter.name == 'command_timeout' and not parameter.value > 0.0:
-                return SetParametersResult(
-                    successful=False, reason=f'command_timeout must be > 0 s, got {parameter.value}')
+    def _check_parameters(self, changes: dict) -> str | None:
+        """Why the current values updated with `changes` are unusable, or None.
+
+        Catches what the descriptors' inclusive ranges let through: zero, NaN, empty names, and
+        the cross-parameter rule that the two joints of joint_states have different names.
+        """
+        names = (*MODEL_PARAMETERS, *NAME_PARAMETERS, 'command_timeout')
+        values = {name: changes.get(name, self.get_parameter(name).value) for name in names}
         try:
-            replace(self._fin, **changes)
+            FinParameters(**{name: values[name] for name in MODEL_PARAMETERS})
         except ValueError as error:
-            return SetParametersResult(successful=False, reason=str(error))
+            return str(error)
+        for name in NAME_PARAMETERS:
+            if not str(values[name]).strip():
+                return f'{name} must not be empty'
+        if values['peduncle_joint'] == values['fin_joint']:
+            return f'peduncle_joint and fin_joint must differ (both {values["fin_joint"]!r})'
+        timeout = values['command_timeout']
+        if not (math.isfinite(timeout) and timeout > 0.0):
+            return f'command_timeout must be finite and > 0 s, got {timeout!r}'
+        return None
+
+    def on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        reason = self._check_parameters({p.name: p.value for p in parameters})
+        if reason is not None:
+            return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
-    def on_parameters_set(self, parameters) -> None:
+    def on_parameters_set(self, parameters: list[Parameter]) -> None:
+        """Applies accepted values; the next command uses them."""
         old_timeout = self._timeout
         self._read_parameters()
         if self._timeout != old_timeout:
@@ -103,78 +152,97 @@ class SimNode(Node):
 
     # --- commands --------------------------------------------------------------------------
 
-    def _parse(self, message: JointTrajectory) -> tuple[int, float, float | None, float | None]:
-        """(stamp [ns], theta, theta_dot or None, theta_ddot or None) of the peduncle joint."""
+    def _parse(self, message: JointTrajectory) -> Command:
+        """The peduncle joint's sample in `message`; CommandError if it is unusable."""
         if not message.points:
-            raise CommandError('command has no trajectory point')
+            raise CommandError('no_point', 'command has no trajectory point')
         try:
             index = list(message.joint_names).index(self._peduncle_joint)
         except ValueError:
-            raise CommandError(f'command has no joint {self._peduncle_joint!r} '
+            raise CommandError('joint', f'command has no joint {self._peduncle_joint!r} '
                                f'(joint_names: {list(message.joint_names)})') from None
         point = message.points[0]
         joints = len(message.joint_names)
         if len(point.positions) != joints:
-            raise CommandError(f'{len(point.positions)} positions for {joints} joint names')
+            raise CommandError('length', f'{len(point.positions)} positions for {joints} '
+                               'joint names')
         values = [point.positions[index]]
         for field_name in ('velocities', 'accelerations'):
             array = getattr(point, field_name)
             if len(array) not in (0, joints):
-                raise CommandError(f'{len(array)} {field_name} for {joints} joint names')
+                raise CommandError('length', f'{len(array)} {field_name} for {joints} joint names')
             values.append(array[index] if len(array) else None)
         if any(value is not None and not math.isfinite(value) for value in values):
-            raise CommandError(f'command holds a non-finite value: {values}')
-        stamp = Time.from_msg(message.header.stamp).nanoseconds
-        if stamp == 0:  # an unstamped command (e.g. typed by hand): use the time of receipt
-            stamp = self.get_clock().now().nanoseconds
-        return stamp, values[0], values[1], values[2]
+            raise CommandError('non_finite', f'command holds a non-finite value: {values}')
+        stamp = message.header.stamp
+        time_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+        if time_ns == 0:  # unstamped (typed by hand): differences use the time of receipt
+            time_ns = self.get_clock().now().nanoseconds
+        return Command(stamp, time_ns, values[0], values[1], values[2])
+
+    def _warn_dropped(self, error: CommandError) -> None:
+        """One warning per kind of fault per DROP_WARNING_PERIOD, counting the silent ones."""
+        now = time.monotonic()
+        last, unreported = self._drops.get(error.kind, (-math.inf, 0))
+        if now - last < DROP_WARNING_PERIOD:
+            self._drops[error.kind] = (last, unreported + 1)
+            return
+        more = f' ({unreported} more like it since the last warning)' if unreported else ''
+        self.get_logger().warning(f'dropped command: {error}{more}')
+        self._drops[error.kind] = (now, 0)
 
     def on_command(self, message: JointTrajectory) -> None:
         try:
-            stamp, theta, theta_dot, theta_ddot = self._parse(message)
+            command = self._parse(message)
         except CommandError as error:
-            self.get_logger().warning(f'dropped command: {error}', throttle_duration_sec=1.0)
+            self._warn_dropped(error)
             return
         self._last_command_time = self.get_clock().now()
         if self._timeout_warned:
             self.get_logger().info('commands resumed')
             self._timeout_warned = False
 
+        # Missing derivatives: backward differences over the last accepted command, if it is
+        # earlier by at most command_timeout; otherwise 0 (msg_docs/).
         previous = self._previous
-        gap_ns = stamp - previous[0] if previous is not None else 0
-        continuous = previous is not None and 0 < gap_ns <= self._timeout * 1e9
-        dt = gap_ns * 1e-9
-        # Missing derivatives: backward differences of successive samples (msg_docs/).
-        if theta_dot is None:
-            theta_dot = (theta - previous[1]) / dt if continuous else 0.0
+        dt = (command.time_ns - previous.time_ns) * 1e-9 if previous is not None else 0.0
+        continuous = 0.0 < dt <= self._timeout
+        known_theta_dot = command.theta_dot
+        if known_theta_dot is None and continuous:
+            known_theta_dot = (command.theta - previous.theta) / dt  # [rad/s]
+        theta_dot = known_theta_dot if known_theta_dot is not None else 0.0
+        theta_ddot = command.theta_ddot
         if theta_ddot is None:
-            theta_ddot = (theta_dot - previous[2]) / dt if continuous else 0.0
+            theta_ddot = 0.0
+            if continuous and known_theta_dot is not None and previous.theta_dot is not None:
+                theta_ddot = (known_theta_dot - previous.theta_dot) / dt  # [rad/s^2]
         try:
-            state = fin_state(self._fin, theta, theta_dot, theta_ddot)
+            state = fin_state(self._fin, command.theta, theta_dot, theta_ddot)
         except (ValueError, ArithmeticError) as error:
-            self.get_logger().warning(f'dropped command: {error}', throttle_duration_sec=1.0)
+            self._warn_dropped(CommandError('model', str(error)))
             return
-        phi_dot = (state.phi - previous[3]) / dt if continuous else 0.0
-        self._previous = (stamp, theta, theta_dot, state.phi)
+        phi_dot = (state.phi - previous.phi) / dt if continuous else 0.0  # [rad/s]
+        self._previous = Sample(command.time_ns, command.theta, known_theta_dot, state.phi)
         if state.large_deflection or state.multiple_roots:
             self.get_logger().warning(
                 f'|phi| = {abs(state.phi):.3f} rad > {SMALL_DEFLECTION_LIMIT} rad or eq. (8) has '
                 'several roots: outside the small-deformation model', throttle_duration_sec=5.0)
-        self._publish(Time(nanoseconds=stamp).to_msg(), theta, theta_dot, state, phi_dot)
+        self._publish(command, theta_dot, state, phi_dot)
 
-    def _publish(self, stamp, theta: float, theta_dot: float, state, phi_dot: float) -> None:
+    def _publish(self, command: Command, theta_dot: float, state: FinState,
+                 phi_dot: float) -> None:
         joints = JointState()
-        joints.header.stamp = stamp
+        joints.header.stamp = command.stamp
         joints.name = [self._peduncle_joint, self._fin_joint]
-        joints.position = [theta, state.phi]
-        joints.velocity = [theta_dot, phi_dot]
-        joints.effort = [state.drive_torque, state.joint_torque]
+        joints.position = [command.theta, state.phi]  # [rad]
+        joints.velocity = [theta_dot, phi_dot]  # [rad/s]
+        joints.effort = [state.drive_torque, state.joint_torque]  # [N*m] about +z
         wrench = WrenchStamped()
-        wrench.header.stamp = stamp
+        wrench.header.stamp = command.stamp
         wrench.header.frame_id = self._frame_id
-        wrench.wrench.force.x = state.thrust  # F_T, + forward
-        wrench.wrench.force.y = -state.resistance  # F_D acts along e_theta ~ -y
-        wrench.wrench.torque.z = self._fin.lever_arm * state.resistance  # r*F_D about +z
+        wrench.wrench.force.x = state.thrust  # F_T [N], eq. (9), + forward
+        wrench.wrench.force.y = -state.resistance  # F_D [N] acts along e_theta ~ -y
+        wrench.wrench.torque.z = self._fin.lever_arm * state.resistance  # r*F_D [N*m] about +z
         self._joint_states.publish(joints)
         self._wrench.publish(wrench)
 
@@ -188,7 +256,7 @@ class SimNode(Node):
             self._timeout_warned = True
 
 
-def main(args=None) -> None:
+def main(args: list[str] | None = None) -> None:
     sys.exit(run_node(SimNode, args))
 
 

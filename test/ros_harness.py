@@ -92,6 +92,7 @@ class RosHarness:
                         ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1',
                         RCUTILS_LOGGING_BUFFERED_STREAM='0')
         self.processes: list[NodeProcess] = []
+        self._parameter_clients: dict[str, AsyncParameterClient] = {}
         self.context = Context()
         rclpy.init(context=self.context, domain_id=self.domain_id)
         self.node = rclpy.create_node(f'test_{os.getpid()}', context=self.context)
@@ -100,13 +101,18 @@ class RosHarness:
 
     def start(self, name: str, *ros_args: str, params: dict | None = None,
               extra_args: list[str] | None = None) -> NodeProcess:
+        """The installed executable `name`, with `-p key:=value` for each of `params`."""
         args = [executable(name), *(extra_args or [])]
         ros = list(ros_args)
         for key, value in (params or {}).items():
             ros += ['-p', f'{key}:={value}']
         if ros:
             args += ['--ros-args', *ros]
-        proc = NodeProcess(args, self.env, self.log_dir, name)
+        return self.start_command(args, name)
+
+    def start_command(self, args: list[str], name: str, env: dict | None = None) -> NodeProcess:
+        """Any command on this harness's domain; `env` adds to (or overrides) its environment."""
+        proc = NodeProcess(args, dict(self.env, **(env or {})), self.log_dir, name)
         self.processes.append(proc)
         return proc
 
@@ -135,26 +141,46 @@ class RosHarness:
         self.spin_until(lambda: publisher.get_subscription_count() >= count, timeout,
                         f'{count} subscriber(s) on {publisher.topic_name}')
 
+    def wait_for_publishers(self, topic: str, count: int = 1, timeout: float = 15.0) -> None:
+        self.spin_until(lambda: self.node.count_publishers(topic) >= count, timeout,
+                        f'{count} publisher(s) on {topic}')
+
+    def wait_for_log(self, proc: NodeProcess, text: str, timeout: float = 15.0) -> None:
+        """Until `text` shows up in the process's output (nodes log unbuffered here)."""
+        self.spin_until(lambda: text in proc.log(), timeout, f'{text!r} in {proc.log_path.name}')
+
+    def parameter_client(self, node_name: str, timeout: float = 15.0) -> AsyncParameterClient:
+        """One client per node (discovering a new one costs a few hundred ms), ready to use."""
+        client = self._parameter_clients.get(node_name)
+        if client is None:
+            client = AsyncParameterClient(self.node, node_name)
+            self._parameter_clients[node_name] = client
+        self.spin_until(client.services_are_ready, timeout, f'parameter services of {node_name}')
+        return client
+
     def wait_for_node(self, node_name: str, timeout: float = 15.0) -> None:
         """Until the node's parameter services answer."""
-        client = AsyncParameterClient(self.node, node_name)
-        self.spin_until(lambda: client.services_are_ready(), timeout,
-                        f'parameter services of {node_name}')
+        self.parameter_client(node_name, timeout)
 
-    def set_parameters(self, node_name: str, values: dict, timeout: float = 10.0):
-        client = AsyncParameterClient(self.node, node_name)
-        self.spin_until(client.services_are_ready, timeout, f'parameter services of {node_name}')
+    def set_parameters(self, node_name: str, values: dict, timeout: float = 10.0) -> list:
+        """One set_parameters call; the SetParametersResult of each value, in order."""
+        client = self.parameter_client(node_name, timeout)
         future = client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
         self.spin_until(future.done, timeout, f'set_parameters on {node_name}')
         return future.result().results
 
     def get_parameters(self, node_name: str, names: list[str], timeout: float = 10.0) -> dict:
-        client = AsyncParameterClient(self.node, node_name)
-        self.spin_until(client.services_are_ready, timeout, f'parameter services of {node_name}')
+        client = self.parameter_client(node_name, timeout)
         future = client.get_parameters(names)
         self.spin_until(future.done, timeout, f'get_parameters on {node_name}')
         return {name: parameter_value_to_python(value)
                 for name, value in zip(names, future.result().values)}
+
+    def list_parameters(self, node_name: str, timeout: float = 10.0) -> list[str]:
+        client = self.parameter_client(node_name, timeout)
+        future = client.list_parameters()
+        self.spin_until(future.done, timeout, f'list_parameters on {node_name}')
+        return list(future.result().result.names)
 
     def close(self) -> None:
         for proc in self.processes:
