@@ -1,0 +1,122 @@
+"""sim_node command-to-output latency beside a bare echo node, measured in one run.
+
+Ping-pong: this process publishes a command, waits for the reply on fin/wrench (the sim's last
+output), records the round trip, and sends the next. Nodes are subprocesses on a private domain,
+measured in alternating rounds so that machine load hits both alike.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import signal
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import rclpy
+from geometry_msgs.msg import WrenchStamped
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+from fish_sim.domains import claim_domain  # noqa: E402
+from fish_sim.ros_common import COMMAND_TOPIC, DATA_QOS, WRENCH_TOPIC  # noqa: E402
+
+
+def start(args: list[str], env: dict) -> subprocess.Popen:
+    return subprocess.Popen(args, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+
+
+def measure(node, executor, publisher, replies: list, count: int) -> list[float]:
+    """Round trips [s] of `count` commands, one in flight at a time."""
+    times = []
+    for i in range(count):
+        message = JointTrajectory()
+        stamp_ns = 1_000_000_000 + i * 5_000_000
+        message.header.stamp.sec, message.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        message.joint_names = ['peduncle_joint']
+        message.points = [JointTrajectoryPoint(positions=[0.1], velocities=[1.0],
+                                               accelerations=[-2.0])]
+        replies.clear()
+        sent = time.perf_counter()
+        publisher.publish(message)
+        deadline = sent + 2.0
+        while not replies:
+            executor.spin_once(timeout_sec=0.5)
+            if time.perf_counter() > deadline:
+                raise RuntimeError('no reply within 2 s')
+        times.append(replies[0] - sent)
+    return times
+
+
+def percentile(values: list[float], q: float) -> float:
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, int(round(q * (len(ordered) - 1))))]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument('--samples', type=int, default=2000, help='round trips per subject')
+    parser.add_argument('--rounds', type=int, default=4)
+    args = parser.parse_args()
+    domain, lock = claim_domain()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    os.environ.update(env)
+    bin_dir = Path(sys.executable).parent
+    subjects = {
+        'echo (bare rclpy, SingleThreaded)': [sys.executable, str(ROOT / 'bench/echo_node.py')],
+        'echo (bare rclpy, EventsExecutor)': [sys.executable, str(ROOT / 'bench/echo_node.py'),
+                                              '--events'],
+        'sim_node': [str(bin_dir / 'sim_node')],
+    }
+    rclpy.init(domain_id=domain)
+    node = rclpy.create_node('latency_probe')
+    executor = EventsExecutor() if os.environ.get('PROBE_EVENTS') else SingleThreadedExecutor()
+    executor.add_node(node)
+    replies: list[float] = []
+    node.create_subscription(WrenchStamped, WRENCH_TOPIC,
+                             lambda _m: replies.append(time.perf_counter()), DATA_QOS)
+    publisher = node.create_publisher(JointTrajectory, COMMAND_TOPIC, DATA_QOS)
+    results = {name: [] for name in subjects}
+    per_round = max(1, args.samples // args.rounds)
+    for _ in range(args.rounds):
+        for name, command in subjects.items():
+            process = start(command, env)
+            try:
+                deadline = time.monotonic() + 20
+                while publisher.get_subscription_count() < 1 or node.count_publishers(
+                        '/' + WRENCH_TOPIC) < 1:
+                    executor.spin_once(timeout_sec=0.05)
+                    if time.monotonic() > deadline:
+                        raise RuntimeError(f'{name} did not come up')
+                measure(node, executor, publisher, replies, 100)  # warm-up, discarded
+                results[name] += measure(node, executor, publisher, replies, per_round)
+            finally:
+                process.send_signal(signal.SIGINT)
+                process.wait(10)
+            while node.count_publishers('/' + WRENCH_TOPIC) > 0:  # wait until it left the graph
+                executor.spin_once(timeout_sec=0.05)
+    print(f'# command -> fin/wrench round trip, {per_round * args.rounds} samples each, '
+          f'{platform.node()} ({os.cpu_count()} cores), {time.strftime("%Y-%m-%d")}')
+    print(f'| {"subject":<36} | median [ms] | p90 [ms] | p99 [ms] |')
+    print(f'|{"-" * 38}|-------------|----------|----------|')
+    for name, values in results.items():
+        print(f'| {name:<36} | {statistics.median(values) * 1e3:11.3f} | '
+              f'{percentile(values, 0.9) * 1e3:8.3f} | {percentile(values, 0.99) * 1e3:8.3f} |')
+    floor = statistics.median(results['echo (bare rclpy, SingleThreaded)'])
+    ratio = statistics.median(results['sim_node']) / floor
+    print(f'sim_node median / bare echo (SingleThreaded) median = {ratio:.2f} (target <= 1.5)')
+    node.destroy_node()
+    rclpy.shutdown()
+    lock.close()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

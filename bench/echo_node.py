@@ -1,0 +1,51 @@
+"""The latency floor: a bare rclpy node that answers each command with an empty wrench."""
+from __future__ import annotations
+
+import sys
+
+import rclpy
+from geometry_msgs.msg import WrenchStamped
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from trajectory_msgs.msg import JointTrajectory
+
+sys.path.insert(0, __file__.rsplit('/', 2)[0])
+from fish_sim.ros_common import COMMAND_TOPIC, DATA_QOS, WRENCH_TOPIC  # noqa: E402
+
+
+class EchoNode(Node):
+    def __init__(self) -> None:
+        super().__init__('echo_node')
+        self._publisher = self.create_publisher(WrenchStamped, WRENCH_TOPIC, DATA_QOS)
+        self.create_subscription(JointTrajectory, COMMAND_TOPIC, self.on_command, DATA_QOS)
+
+    def on_command(self, message: JointTrajectory) -> None:
+        reply = WrenchStamped()
+        reply.header.stamp = message.header.stamp
+        self._publisher.publish(reply)
+
+
+def main() -> None:
+    rclpy.init()
+    node = EchoNode()
+    try:
+        if '--events' in sys.argv:
+            from rclpy.experimental import EventsExecutor
+            executor = EventsExecutor()
+            executor.add_node(node)
+            while rclpy.ok():
+                executor.spin_once(timeout_sec=0.1)
+        else:
+            rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:  # noqa: BLE001 - the shutdown race, see fish_sim.ros_common.run_node
+        if rclpy.ok():
+            raise
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
