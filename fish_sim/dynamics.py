@@ -545,19 +545,6 @@ def _drive_torque(hinge_inertia, inertia, first_moment_arm, lever_arm, cos_phi, 
 
 # --- the batch path (numpy) ---------------------------------------------------------------------
 
-#: Default sweep grid: Table 1's A and f ranges, and k from deep below Table 1's 0.2-1 (where
-#: the paper recommends going, and where the fin resonates) up to its top.
-DEFAULT_AMPLITUDES = (math.pi / 18, math.pi / 9, math.pi / 6, 2 * math.pi / 9)  # [rad]
-DEFAULT_FREQUENCIES = (0.4, 0.8, 1.2, 1.6, 2.0)  # [Hz]
-DEFAULT_STIFFNESSES = (0.02, 0.05, 0.1, 0.2, 0.5, 1.0)  # [N*m/rad]
-
-
-def default_grid() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(A, f, k) arrays of shape (4, 5, 6) = 120 cases, for simulate_dynamic."""
-    return np.meshgrid(np.array(DEFAULT_AMPLITUDES), np.array(DEFAULT_FREQUENCIES),
-                       np.array(DEFAULT_STIFFNESSES), indexing='ij')
-
-
 class DynamicStatistics(NamedTuple):
     """Per-case figures of merit of the last (periodic) cycle; arrays of the case shape."""
 
