@@ -40,9 +40,9 @@ DRAG_DAMPING_STEP_FACTOR = 0.5
 #: |d phi| <= 1e-10 rad and |d phi_dot| <= 1e-10 rad * omega (omega = 2*pi*f, so both are rad).
 STEADY_STATE_TOLERANCE = 1e-10
 
-#: Relative perturbation of the cycle-start state for the Newton Jacobian (finite differences):
-#: sqrt(machine epsilon)-sized steps would cost accuracy on the RK4 map's rounding; 1e-7 gives
-#: a Jacobian good to ~1e-7, so Newton gains ~7 digits per cycle.
+#: Relative perturbation of the cycle-start state for the Newton Jacobian (finite differences).
+#: About the square root of a cycle's accumulated rounding (~1e-14): the Jacobian is then good
+#: to ~1e-7, and each Newton step near the solution gains ~7 digits.
 JACOBIAN_STEP = 1e-7
 
 #: The stepper's (live stream's) steady-state test: the states at the last two cycle starts
@@ -265,9 +265,9 @@ class DynamicState(NamedTuple):
 def _quintic_hermite(dt: float, theta0: float, theta_dot0: float, theta_ddot0: float,
                      theta1: float, theta_dot1: float, theta_ddot1: float):
     """Coefficients (in s = tau/dt) of the quintic matching theta, theta_dot, theta_ddot at both
-    samples. Exact for polynomial drives of degree <= 5; for eq. (1) the error in theta_dot is
-    O((omega*dt)^6), ~1e-16 relative at 1 kHz, so sampled sine commands are reproduced to
-    rounding."""
+    samples. Exact for polynomial drives of degree <= 5. For eq. (1) the truncation errors are
+    O((omega*dt)^5) in theta_dot and O((omega*dt)^4) in theta_ddot, relative; measured at 1 kHz
+    (f = 1 Hz): 2e-14 and 8e-12 (rounding), at 200 Hz (f = 2 Hz): 4e-11 and 5e-9."""
     v0, v1 = theta_dot0 * dt, theta_dot1 * dt
     a0, a1 = theta_ddot0 * dt * dt, theta_ddot1 * dt * dt
     rise = theta1 - theta0
@@ -313,8 +313,8 @@ class DynamicFin:
     """The joint ODE advanced sample by sample: one `step` per command (sim_node's callback).
 
     Between two command samples the drive is the quintic Hermite interpolant of the samples'
-    theta, theta_dot, theta_ddot (so a command stream of eq. (1) drives the ODE as eq. (1)
-    itself); the ODE is integrated by fixed-step RK4 with
+    theta, theta_dot, theta_ddot (a command stream of eq. (1) drives the ODE as eq. (1) itself
+    would, to ~1e-11: see `_quintic_hermite`); the ODE is integrated by fixed-step RK4 with
     n = ceil(dt / min(1/(64*f_n), 0.5*J/c_h)) equal sub-steps.
 
     Use: `reset(phi, phi_dot)` at the first command (e.g. phi of the quasi-static fin_state),
@@ -553,7 +553,7 @@ class DynamicStatistics(NamedTuple):
     mean_power: np.ndarray  # [W], cycle mean of P_D
     mean_damper_power: np.ndarray  # [W], cycle mean of P_c
     max_deflection: np.ndarray  # [rad], max |phi|
-    phase_lag: np.ndarray  # [rad] in (-pi, pi], first harmonic: phi lags theta by this
+    phase_lag: np.ndarray  # [rad] in (-pi, pi], first harmonic: phi lags theta by this (nan: A=0)
     natural_frequency: np.ndarray  # f_n [Hz]
     large_deflection: np.ndarray  # bool: max |phi| > SMALL_DEFLECTION_LIMIT
     frequency_ratio_exceeded: np.ndarray  # bool: f/f_n > QUASI_STATIC_FREQUENCY_RATIO
@@ -801,7 +801,8 @@ def simulate_dynamic(
     natural = np.sqrt(c.stiffness / c.inertia) / (2.0 * math.pi)
     max_phi = np.max(np.abs(record_phi), axis=0)
     harmonic = np.exp(-1j * phase)
-    lag = np.angle(np.sum(theta * harmonic, axis=0) / np.sum(record_phi * harmonic, axis=0))
+    with np.errstate(divide='ignore', invalid='ignore'):  # nan where phi has no 1st harmonic
+        lag = np.angle(np.sum(theta * harmonic, axis=0) / np.sum(record_phi * harmonic, axis=0))
     statistics = DynamicStatistics(
         mean_thrust=np.mean(fields_['thrust'], axis=0),
         max_resistance=np.max(np.abs(fields_['resistance']), axis=0),
