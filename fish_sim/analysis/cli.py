@@ -1,0 +1,114 @@
+"""`fishsim analyze BAG`: per-cycle statistics, summary and the paper's figures of a bag."""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from fish_sim.analysis.cycles import DEFAULT_STEADY_TOLERANCE, analyze_recording
+from fish_sim.analysis.loader import DEFAULT_FIN_JOINT, DEFAULT_PEDUNCLE_JOINT, load_recording
+from fish_sim.analysis.outputs import write_outputs
+from fish_sim.errors import FishSimError
+
+#: Rows of the cycles table printed to stdout before eliding the middle (the CSV has them all).
+PRINTED_ROWS = 12
+
+
+def default_out_dir(bag: Path) -> Path:
+    """<bag>_analysis beside the bag: runs/x -> runs/x_analysis, runs/x.mcap -> runs/x_analysis."""
+    bag = Path(bag)
+    stem = bag.name if bag.is_dir() or not bag.suffix else bag.stem
+    return bag.parent / f'{stem}_analysis'
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('bag', type=Path,
+                        help='rosbag2 directory (MCAP or SQLite3, compressed or not), or a bare '
+                             '.mcap / .db3 file')
+    parser.add_argument('--out', type=Path, default=None,
+                        help='output folder (default: <bag>_analysis beside the bag)')
+    parser.add_argument('--joint-states-topic', default=None,
+                        help='sensor_msgs/JointState topic (default: the one ending in '
+                             'joint_states)')
+    parser.add_argument('--wrench-topic', default=None,
+                        help='geometry_msgs/WrenchStamped topic (default: the one ending in '
+                             'fin/wrench)')
+    parser.add_argument('--peduncle-joint', default=DEFAULT_PEDUNCLE_JOINT,
+                        help='driven joint name in joint_states (default: %(default)s)')
+    parser.add_argument('--fin-joint', default=DEFAULT_FIN_JOINT,
+                        help='passive fin joint name in joint_states (default: %(default)s)')
+    parser.add_argument('--hysteresis', type=float, default=None, metavar='RAD',
+                        help='smallest swing of theta that counts as a turning point '
+                             '(default: 5%% of theta\'s half range)')
+    parser.add_argument('--steady-tolerance', type=float, default=DEFAULT_STEADY_TOLERANCE,
+                        help='rms departure of theta from a sinusoid, relative to the amplitude, '
+                             'above which a cycle is a transition (default: %(default)s)')
+    parser.add_argument('--no-figures', action='store_true', help='write only CSV and JSON')
+
+
+def _format_table(rows: list[dict]) -> list[str]:
+    header = (f'{"cycle":>5} {"t_start":>8} {"f":>7} {"A":>7} {"mean F_T":>9} '
+              f'{"max|F_D|":>8} {"mean P_D":>9} {"max|phi|":>8} {"k":>6}  note')
+    units = (f'{"":>5} {"[s]":>8} {"[Hz]":>7} {"[rad]":>7} {"[mN]":>9} {"[N]":>8} '
+             f'{"[mW]":>9} {"[rad]":>8} {"[Nm/rad]":>6}')
+    lines = [header, units]
+    shown = rows if len(rows) <= PRINTED_ROWS else [*rows[:PRINTED_ROWS - 3], None, *rows[-2:]]
+    for row in shown:
+        if row is None:
+            lines.append(f'{"...":>5} ({len(rows) - PRINTED_ROWS + 1} more cycles in cycles.csv)')
+            continue
+        stiffness = row['param_joint_stiffness']
+        lines.append(
+            f'{row["cycle"]:>5} {row["t_start_s"]:>8.3f} {row["frequency_Hz"]:>7.4f} '
+            f'{row["amplitude_rad"]:>7.4f} {1e3 * row["mean_thrust_N"]:>9.4f} '
+            f'{row["max_resistance_N"]:>8.5f} {1e3 * row["mean_power_W"]:>9.4f} '
+            f'{row["max_abs_phi_rad"]:>8.5f} {"" if stiffness is None else f"{stiffness:g}":>6}'
+            f'  {"transition" if row["transition"] else ""}'
+            f'{" flagged" if row["flagged_samples"] else ""}')
+    return lines
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        return _run(args)
+    except BrokenPipeError:  # e.g. `fishsim analyze BAG | head`: the files are written already
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    bag = Path(args.bag)
+    out_dir = args.out if args.out is not None else default_out_dir(bag)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise FishSimError(f'--out {out_dir} exists and is not a folder')
+    if args.hysteresis is not None and not args.hysteresis > 0.0:
+        raise FishSimError(f'--hysteresis must be > 0 rad, got {args.hysteresis}')
+    if not args.steady_tolerance > 0.0:
+        raise FishSimError(f'--steady-tolerance must be > 0, got {args.steady_tolerance}')
+    recording = load_recording(bag, args.joint_states_topic, args.wrench_topic,
+                               args.peduncle_joint, args.fin_joint)
+    analysis = analyze_recording(recording, args.hysteresis, args.steady_tolerance)
+    paths = write_outputs(analysis, recording, out_dir, figures=not args.no_figures)
+    summary = analysis.summary
+    print(f'{bag}: {summary["samples"]} samples ({recording.joint_states_topic} + '
+          f'{recording.wrench_topic}), {summary["cycles_total"]} complete cycles, '
+          f'{summary["transition_cycles"]} transition')
+    for line in _format_table(analysis.cycles):
+        print(line)
+    if summary['cycles']:
+        print(f'summary over {summary["cycles"]} steady cycles: '
+              f'mean F_T = {1e3 * summary["mean_thrust_N"]:.4f} mN, '
+              f'max |F_D| = {summary["max_resistance_N"]:.5f} N, '
+              f'mean P_D = {1e3 * summary["mean_power_W"]:.4f} mW, '
+              f'max |phi| = {summary["max_abs_phi_rad"]:.5f} rad, '
+              f'{summary["flagged_samples"]} flagged samples')
+    else:
+        print('summary: no steady cycle (every cycle is a transition): summary values are null')
+    for what, count in (('joint_states without a matching wrench', 'unmatched_joint_states'),
+                        ('wrenches without matching joint_states', 'unmatched_wrenches'),
+                        ('joint_states without the two joints', 'skipped_joint_states')):
+        if summary[count]:
+            print(f'note: {summary[count]} {what} were left out')
+    print(f'wrote {", ".join(path.name for path in paths)} to {out_dir}')
+    return 0

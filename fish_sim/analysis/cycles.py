@@ -1,0 +1,365 @@
+"""Split a recording into oscillation cycles of theta and compute per-cycle and summary stats."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fish_sim.analysis.loader import Recording
+from fish_sim.errors import FishSimError
+from fish_sim.model import SMALL_DEFLECTION_LIMIT
+
+#: Controller knobs that fish_controller/oscillator.py ramps over one period of the faster of
+#: the old and new frequency after a change; reported as param_<name>.
+RAMPED_PARAMETERS = ('amplitude', 'frequency', 'neutral_angle')
+#: sim_node's model parameters: a change acts on the next sample.
+MODEL_PARAMETERS = ('joint_stiffness', 'peduncle_length', 'fin_length', 'fin_height', 'fin_mass',
+                    'water_density', 'drag_coefficient')
+PARAMETER_COLUMNS = tuple(f'param_{name}' for name in (*RAMPED_PARAMETERS, *MODEL_PARAMETERS))
+
+#: Default hysteresis of the turning-point detector, as a fraction of theta's overall half range.
+DEFAULT_HYSTERESIS = 0.05
+#: Default limit of the rms residual of a sinusoid fit, relative to the cycle's amplitude,
+#: above which a cycle counts as a transition.
+DEFAULT_STEADY_TOLERANCE = 0.02
+
+COLUMNS = ('cycle', 't_start_s', 't_end_s', 'period_s', 'frequency_Hz', 'amplitude_rad',
+           'neutral_angle_rad', 'mean_thrust_N', 'min_thrust_N', 'max_thrust_N',
+           'max_resistance_N', 'mean_power_W', 'max_abs_phi_rad', 'samples', 'flagged_samples',
+           'transition', 'transition_reason', *PARAMETER_COLUMNS)
+
+
+@dataclass
+class Analysis:
+    """Per-cycle rows (dicts keyed by COLUMNS, in time order) and the summary dict."""
+
+    cycles: list[dict]
+    summary: dict
+    steady: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+
+    def column(self, name: str) -> np.ndarray:
+        """One column of the cycles table as a float array (blank -> nan)."""
+        return np.array([math.nan if row[name] is None else row[name] for row in self.cycles],
+                        dtype=float)
+
+
+# --- turning points and crossings ---------------------------------------------------------------
+
+
+def turning_points(theta: np.ndarray, hysteresis: float) -> list[tuple[int, int]]:
+    """Alternating (index, +1 max / -1 min) of theta, ignoring wiggles smaller than hysteresis.
+
+    A maximum is confirmed once theta has fallen more than `hysteresis` [rad] below it (and a
+    minimum likewise), so noise of less than that amplitude cannot add a turning point and a
+    drifting neutral angle does not matter. A turning point at either end of the data is not a
+    turning point (the motion went on outside the recording) and is dropped.
+    """
+    if theta.size < 3:
+        return []
+    slope = np.sign(np.diff(theta))
+    # Candidates: every sample where the slope changes sign (plateaus keep their last sample).
+    nonzero = np.nonzero(slope)[0]
+    if nonzero.size == 0:
+        return []
+    steps = slope[nonzero]
+    turns = nonzero[1:][steps[1:] != steps[:-1]]
+    candidates = np.concatenate(([0], turns, [theta.size - 1]))
+    values = theta[candidates]
+    points: list[tuple[int, int]] = []
+    direction = 0  # +1: looking for a maximum, -1: for a minimum, 0: not known yet
+    high_index = low_index = int(candidates[0])
+    high = low = float(values[0])
+    for index, value in zip(candidates.tolist(), values.tolist()):
+        if direction >= 0 and value > high:
+            high, high_index = value, index
+        if direction <= 0 and value < low:
+            low, low_index = value, index
+        if direction >= 0 and high - value > hysteresis and (direction or high_index > low_index):
+            points.append((high_index, 1))
+            direction, low, low_index = -1, value, index
+        elif direction <= 0 and value - low > hysteresis:
+            points.append((low_index, -1))
+            direction, high, high_index = 1, value, index
+    return [(index, kind) for index, kind in points if 0 < index < theta.size - 1]
+
+
+def _refine_extremum(t: np.ndarray, y: np.ndarray, index: int) -> tuple[float, float]:
+    """(time, value) of the parabola through the sample and its neighbours."""
+    y0, y1, y2 = y[index - 1], y[index], y[index + 1]
+    curvature = y0 - 2.0 * y1 + y2
+    if curvature == 0.0:
+        return float(t[index]), float(y1)
+    shift = 0.5 * (y0 - y2) / curvature  # in samples, within [-0.5, 0.5] at a true extremum
+    if abs(shift) > 1.0:
+        return float(t[index]), float(y1)
+    step = t[index + 1] - t[index] if shift > 0 else t[index] - t[index - 1]
+    return float(t[index] + shift * step), float(y1 - 0.25 * (y0 - y2) * shift)
+
+
+def upward_crossings(t: np.ndarray, theta: np.ndarray, points: list[tuple[int, int]]):
+    """Interpolated times where theta rises through the midline of each minimum -> maximum.
+
+    The midline of a rise is half way between its minimum and the next maximum (refined by a
+    parabola through three samples), so it follows a changing neutral angle. Returns the crossing
+    times [s] and, per crossing, the index of its minimum and maximum.
+    """
+    crossings, rises = [], []
+    for (low_index, low_kind), (high_index, high_kind) in zip(points, points[1:]):
+        if low_kind != -1 or high_kind != 1:
+            continue
+        level = 0.5 * (_refine_extremum(t, theta, low_index)[1]
+                       + _refine_extremum(t, theta, high_index)[1])
+        segment = theta[low_index:high_index + 1]
+        below = np.nonzero(segment < level)[0]
+        if below.size == 0:
+            continue
+        j = low_index + int(below[-1])  # last sample below: one crossing even with noise
+        if j + 1 > high_index:
+            continue
+        fraction = (level - theta[j]) / (theta[j + 1] - theta[j])
+        crossings.append(t[j] + fraction * (t[j + 1] - t[j]))
+        rises.append((low_index, high_index))
+    if len(points) >= 2 and points[-1][1] == -1 and points[-2][1] == 1:
+        # The last rise has no confirmed maximum (the data end first): take the midline of the
+        # fall before it, so that the last complete cycle is not lost.
+        high_index, low_index = points[-2][0], points[-1][0]
+        level = 0.5 * (_refine_extremum(t, theta, low_index)[1]
+                       + _refine_extremum(t, theta, high_index)[1])
+        above = np.nonzero(theta[low_index:] >= level)[0]
+        if above.size:
+            j = low_index + int(above[0]) - 1
+            fraction = (level - theta[j]) / (theta[j + 1] - theta[j])
+            crossings.append(t[j] + fraction * (t[j + 1] - t[j]))
+            rises.append((low_index, None))
+    return np.array(crossings), rises
+
+
+# --- time-weighted means ------------------------------------------------------------------------
+
+
+def _primitive(t: np.ndarray, y: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """integral_{t[0]}^{at} y dt of the piecewise-linear interpolant of (t, y)."""
+    cumulative = np.concatenate(([0.0], np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t))))
+    k = np.clip(np.searchsorted(t, at, side='right') - 1, 0, t.size - 2)
+    dt = at - t[k]
+    slope = (y[k + 1] - y[k]) / (t[k + 1] - t[k])
+    return cumulative[k] + y[k] * dt + 0.5 * slope * dt * dt
+
+
+def interval_means(t: np.ndarray, y: np.ndarray, starts: np.ndarray,
+                   ends: np.ndarray) -> np.ndarray:
+    """Time-weighted means of y over [starts, ends) (trapezoid rule, linear at the ends)."""
+    return (_primitive(t, y, ends) - _primitive(t, y, starts)) / (ends - starts)
+
+
+def _sinusoid_residual(t: np.ndarray, theta: np.ndarray, period: float) -> float:
+    """rms of theta minus its least-squares c0 + c1*t + c2*sin(wt) + c3*cos(wt), w = 2*pi/period.
+
+    The linear term lets a slowly drifting neutral angle pass as steady; a ramp of amplitude,
+    frequency or neutral angle within the cycle does not fit.
+    """
+    omega = 2.0 * math.pi / period
+    phase = omega * (t - t[0])
+    basis = np.column_stack((np.ones_like(t), phase, np.sin(phase), np.cos(phase)))
+    coefficients, *_ = np.linalg.lstsq(basis, theta, rcond=None)
+    return float(np.sqrt(np.mean((theta - basis @ coefficients) ** 2)))
+
+
+# --- parameters ---------------------------------------------------------------------------------
+
+
+def _value_at(history, time: float) -> float | None:
+    """The value in force at `time` (the last change at or before it), None if none yet."""
+    value = None
+    for change in history:
+        if change.t > time:
+            break
+        value = change.value
+    return value
+
+
+def _change_windows(recording: Recording, starts: np.ndarray, ends: np.ndarray):
+    """[(name, t_from, t_to)] during which a parameter change acts on theta or on the model."""
+    windows = []
+    frequency_history = recording.parameters.get('frequency', [])
+    for name in (*RAMPED_PARAMETERS, *MODEL_PARAMETERS):
+        history = recording.parameters.get(name, [])
+        for previous, change in zip([None, *history], history):
+            if previous is None and change.declared:
+                continue  # the value at declaration, not a change
+            duration = 0.0
+            if name in RAMPED_PARAMETERS:
+                # oscillator.py: the ramp lasts one period of the faster of old and new frequency.
+                f_old = _value_at(frequency_history, change.t - 1e-9)
+                f_new = _value_at(frequency_history, change.t)
+                faster = max(f for f in (f_old, f_new, 0.0) if f is not None)
+                if faster > 0.0:
+                    duration = 1.0 / faster
+                else:
+                    inside = np.nonzero((starts <= change.t) & (change.t < ends))[0]
+                    duration = float(ends[inside[0]] - starts[inside[0]]) if inside.size else 0.0
+            old = previous.value if previous is not None else None
+            windows.append((name, change.t, change.t + duration, old, change.value))
+    return windows
+
+
+# --- analysis -----------------------------------------------------------------------------------
+
+
+def analyze_recording(recording: Recording, hysteresis: float | None = None,
+                      steady_tolerance: float = DEFAULT_STEADY_TOLERANCE) -> Analysis:
+    """Cycles between successive upward crossings of theta, their statistics and the summary.
+
+    hysteresis [rad]: smallest swing that counts as a turning point; default 5 % of theta's
+    overall half range. steady_tolerance: a cycle whose theta departs from a sinusoid by more
+    than this fraction of its amplitude (rms) is a transition.
+    """
+    t, theta = recording.t, recording.theta
+    if len(recording) < 4:
+        raise FishSimError(f'{recording.path}: only {len(recording)} paired samples, '
+                           'too few for one cycle')
+    half_range = 0.5 * float(np.percentile(theta, 99.5) - np.percentile(theta, 0.5))
+    if hysteresis is None:
+        hysteresis = DEFAULT_HYSTERESIS * half_range
+    if not hysteresis > 0.0:
+        raise FishSimError(f'{recording.path}: theta does not oscillate '
+                           f'(range {2 * half_range:.3g} rad)')
+    points = turning_points(theta, hysteresis)
+    crossings, rises = upward_crossings(t, theta, points)
+    if crossings.size < 2:
+        raise FishSimError(f'{recording.path}: no complete oscillation cycle of theta in '
+                           f'{t[-1] - t[0]:.3g} s of {len(recording)} samples (need two upward '
+                           'crossings of the midline)')
+    starts, ends = crossings[:-1], crossings[1:]
+    means = {name: interval_means(t, getattr(recording, name), starts, ends)
+             for name in ('thrust', 'power')}
+    windows = _change_windows(recording, starts, ends)
+    rows = []
+    steady = np.zeros(starts.size, dtype=bool)
+    for number, (start, end) in enumerate(zip(starts, ends)):
+        inside = slice(np.searchsorted(t, start, side='left'), np.searchsorted(t, end, 'left'))
+        low_index = rises[number + 1][0]  # the minimum just before the cycle's end crossing
+        high_index = rises[number][1]  # the maximum just after its start crossing
+        high = _refine_extremum(t, theta, high_index)[1]
+        low = _refine_extremum(t, theta, low_index)[1]
+        amplitude = 0.5 * (high - low)
+        period = end - start
+        phi = recording.phi[inside]
+        reasons = [f'{name} {"?" if old is None else f"{old:g}"} -> {new:g} at '
+                   f't = {t_from:.3f} s' for name, t_from, t_to, old, new in windows
+                   if t_from < end and t_to >= start]
+        cycle_t, cycle_theta = t[inside], theta[inside]
+        if cycle_t.size >= 4 and amplitude > 0.0:
+            residual = _sinusoid_residual(cycle_t, cycle_theta, period) / amplitude
+            if residual > steady_tolerance:
+                reasons.append(f'theta departs from a sinusoid by {100 * residual:.1f} % rms')
+        steady[number] = not reasons
+        row = {
+            'cycle': number,
+            't_start_s': float(start),
+            't_end_s': float(end),
+            'period_s': float(period),
+            'frequency_Hz': 1.0 / float(period),
+            'amplitude_rad': amplitude,
+            'neutral_angle_rad': 0.5 * (high + low),
+            'mean_thrust_N': float(means['thrust'][number]),
+            'min_thrust_N': float(np.min(recording.thrust[inside])),
+            'max_thrust_N': float(np.max(recording.thrust[inside])),
+            'max_resistance_N': float(np.max(np.abs(recording.resistance[inside]))),
+            'mean_power_W': float(means['power'][number]),
+            'max_abs_phi_rad': float(np.max(np.abs(phi))),
+            'samples': int(phi.size),
+            'flagged_samples': int(np.sum(np.abs(phi) > SMALL_DEFLECTION_LIMIT)),
+            'transition': int(bool(reasons)),
+            'transition_reason': '; '.join(reasons),
+        }
+        for name in (*RAMPED_PARAMETERS, *MODEL_PARAMETERS):
+            row[f'param_{name}'] = _value_at(recording.parameters.get(name, []), float(start))
+        rows.append(row)
+    summary = _summary(recording, rows, steady, hysteresis, steady_tolerance)
+    return Analysis(cycles=rows, summary=summary, steady=steady)
+
+
+def _aggregate(rows: list[dict]) -> dict:
+    """Statistics over a set of cycles: means weighted by cycle duration, extremes over all."""
+    periods = np.array([row['period_s'] for row in rows])
+    weights = periods / periods.sum()
+
+    def weighted(name: str) -> float:
+        return float(np.dot(weights, [row[name] for row in rows]))
+
+    return {
+        'mean_thrust_N': weighted('mean_thrust_N'),
+        'min_thrust_N': min(row['min_thrust_N'] for row in rows),
+        'max_thrust_N': max(row['max_thrust_N'] for row in rows),
+        'max_resistance_N': max(row['max_resistance_N'] for row in rows),
+        'mean_power_W': weighted('mean_power_W'),
+        'max_abs_phi_rad': max(row['max_abs_phi_rad'] for row in rows),
+        'flagged_samples': sum(row['flagged_samples'] for row in rows),
+        'period_s': float(periods.mean()),
+        'frequency_Hz': float(1.0 / periods.mean()),
+        'amplitude_rad': float(np.mean([row['amplitude_rad'] for row in rows])),
+        'neutral_angle_rad': float(np.mean([row['neutral_angle_rad'] for row in rows])),
+    }
+
+
+def _segments(rows: list[dict], steady: np.ndarray, tolerance: float) -> list[dict]:
+    """Runs of consecutive steady cycles with the same parameters, frequency and amplitude."""
+    segments: list[list[dict]] = []
+    previous = None
+    for row, is_steady in zip(rows, steady):
+        if not is_steady:
+            previous = None
+            continue
+        same = previous is not None and all(
+            row[name] == previous[name] for name in PARAMETER_COLUMNS) and all(
+            abs(row[name] - previous[name]) <= tolerance * abs(previous[name])
+            for name in ('period_s', 'amplitude_rad'))
+        if same:
+            segments[-1].append(row)
+        else:
+            segments.append([row])
+        previous = row
+    result = []
+    for cycles in segments:
+        entry = {'first_cycle': cycles[0]['cycle'], 'last_cycle': cycles[-1]['cycle'],
+                 'cycles': len(cycles), 't_start_s': cycles[0]['t_start_s'],
+                 't_end_s': cycles[-1]['t_end_s'], **_aggregate(cycles)}
+        entry['parameters'] = {name[len('param_'):]: cycles[0][name] for name in PARAMETER_COLUMNS
+                               if cycles[0][name] is not None}
+        result.append(entry)
+    return result
+
+
+def _summary(recording: Recording, rows: list[dict], steady: np.ndarray, hysteresis: float,
+             tolerance: float) -> dict:
+    steady_rows = [row for row, is_steady in zip(rows, steady) if is_steady]
+    empty = dict.fromkeys(_aggregate(rows), None)
+    summary = {
+        'bag': str(recording.path),
+        'joint_states_topic': recording.joint_states_topic,
+        'wrench_topic': recording.wrench_topic,
+        'samples': len(recording),
+        'unmatched_joint_states': recording.unmatched_joint_states,
+        'unmatched_wrenches': recording.unmatched_wrenches,
+        'skipped_joint_states': recording.skipped_joint_states,
+        't0_ns': recording.t0_ns,
+        'duration_s': float(recording.t[-1]),
+        'cycles': len(steady_rows),
+        'cycles_total': len(rows),
+        'transition_cycles': len(rows) - len(steady_rows),
+        'summary_over': 'steady cycles: complete cycles (upward crossing to upward crossing) '
+                        'not flagged as transition',
+        **(_aggregate(steady_rows) if steady_rows else empty),
+        'small_deflection_limit_rad': SMALL_DEFLECTION_LIMIT,
+        'hysteresis_rad': hysteresis,
+        'steady_tolerance': tolerance,
+        'parameters': {
+            name: {'node': history[-1].node,
+                   'values': list(dict.fromkeys(change.value for change in history)),
+                   'changes': [[change.t, change.value] for change in history]}
+            for name, history in sorted(recording.parameters.items())},
+        'segments': _segments(rows, steady, tolerance),
+    }
+    return summary

@@ -1,0 +1,75 @@
+"""The paper's Figs. 6-8 from a recording: a quantity and theta against time over two cycles."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from fish_sim.analysis.cycles import Analysis
+from fish_sim.analysis.loader import Recording
+
+#: file name -> (title, [(Recording attribute or 'alpha', scale, label)], left axis label)
+FIGURES = {
+    'thrust.png': ('Thrust', [('thrust', 1e3, 'thrust $F_T$')], 'thrust $F_T$ [mN]'),
+    'resistance.png': ('Resistance', [('resistance', 1.0, 'resistance $F_D$')],
+                       'resistance $F_D$ [N]'),
+    'power.png': ('Resistance power', [('power', 1e3, r'power $P_D = -F_D v$')],
+                  'resistance power $P_D$ [mW]'),
+    'deflection.png': ('Fin deflection and fin angle',
+                       [('phi', 1.0, r'deflection $\varphi$'),
+                        ('alpha', 1.0, r'fin angle $\alpha = \theta + \varphi$')],
+                       r'$\varphi$, $\alpha$ [rad]'),
+}
+
+
+def plotted_cycles(analysis: Analysis) -> list[int]:
+    """The two cycles to plot: the first two consecutive steady ones, else the first two."""
+    steady = analysis.steady
+    for number in range(len(analysis.cycles) - 1):
+        if steady[number] and steady[number + 1]:
+            return [number, number + 1]
+    return list(range(min(2, len(analysis.cycles))))
+
+
+def _title_suffix(analysis: Analysis, first: int) -> str:
+    row = analysis.cycles[first]
+    text = f'A = {row["amplitude_rad"]:.3f} rad, f = {row["frequency_Hz"]:.3g} Hz'
+    if row['param_joint_stiffness'] is not None:
+        text += f', k = {row["param_joint_stiffness"]:g} N·m/rad'
+    return text
+
+
+def write_figures(analysis: Analysis, recording: Recording, out_dir: Path) -> list[Path]:
+    """thrust.png, resistance.png, power.png, deflection.png in out_dir; returns the paths."""
+    import matplotlib
+    matplotlib.use('Agg')  # files only: never open a window
+    from matplotlib import pyplot
+
+    numbers = plotted_cycles(analysis)
+    start = analysis.cycles[numbers[0]]['t_start_s']
+    end = analysis.cycles[numbers[-1]]['t_end_s']
+    inside = (recording.t >= start) & (recording.t <= end)
+    t = recording.t[inside] - start
+    theta = recording.theta[inside]
+    suffix = _title_suffix(analysis, numbers[0])
+    paths = []
+    for name, (title, curves, ylabel) in FIGURES.items():
+        figure, axis = pyplot.subplots(figsize=(7.0, 4.4), dpi=120)
+        lines = []
+        for attribute, scale, label in curves:
+            lines += axis.plot(t, scale * getattr(recording, attribute)[inside], label=label)
+        axis.axhline(0.0, color='0.6', linewidth=0.6)
+        axis.set_xlabel('time t [s] (from an upward crossing of the midline)')
+        axis.set_ylabel(ylabel)
+        axis.grid(True, alpha=0.3)
+        twin = axis.twinx()
+        lines += twin.plot(t, theta, color='tab:gray', linestyle='--',
+                           label=r'peduncle angle $\theta$')
+        twin.set_ylabel(r'peduncle angle $\theta$ [rad]')
+        axis.legend(lines, [line.get_label() for line in lines], loc='lower center',
+                    bbox_to_anchor=(0.5, 1.0), ncol=len(lines), frameon=False, fontsize='small')
+        figure.suptitle(f'{title} over two cycles ({suffix})', fontsize='medium')
+        figure.tight_layout()
+        path = out_dir / name
+        figure.savefig(path)
+        pyplot.close(figure)
+        paths.append(path)
+    return paths
