@@ -26,6 +26,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--wait-for-subscribers', type=float, default=2.0, metavar='SECONDS',
                         help='wait at most this long for a subscriber on every played topic '
                              '(default: 2)')
+    parser.add_argument('--min-subscribers', type=int, default=1, metavar='N',
+                        help='subscribers every played topic must have before playing starts '
+                             '(default: 1)')
     parser.add_argument('-d', '--delay', type=float, default=0.0, metavar='SECONDS',
                         help='sleep this long before playing (after the wait)')
 
@@ -44,10 +47,13 @@ def run(args: argparse.Namespace) -> int:
     for name in ('wait_for_subscribers', 'delay'):
         if getattr(args, name) < 0.0:
             raise FishSimError(f'--{name.replace("_", "-")} must be >= 0 s')
+    if args.min_subscribers < 0:
+        raise FishSimError('--min-subscribers must be >= 0')
     from fish_sim.bag.player_node import PlayOptions, play
 
     options = PlayOptions(rate=args.rate, loop=args.loop, topics=args.topics,
                           start_offset=args.start_offset, clock_hz=args.clock,
                           remaps=parse_remaps(args.remap),
-                          wait_for_subscribers=args.wait_for_subscribers, delay=args.delay)
+                          wait_for_subscribers=args.wait_for_subscribers,
+                          min_subscribers=args.min_subscribers, delay=args.delay)
     return play(args.bag, options)

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import Connection, QosDurability, QosReliability
@@ -24,6 +25,9 @@ DEFAULT_DEPTH = 100
 
 #: /clock like ros2 bag play and the TimeSource's subscription: best effort, keep last 1.
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+#: Longest wait [s] at the end for reliable subscribers to acknowledge the last messages.
+ACK_TIMEOUT = 5.0
 
 #: Longest sleep [s] before the loop looks at the stop flag again.
 SLICE = 0.05
@@ -55,6 +59,7 @@ class PlayOptions:
     clock_hz: float | None = None  # publish /clock at this rate [Hz of wall time]
     remaps: dict[str, str] = field(default_factory=dict)  # bag topic -> published topic
     wait_for_subscribers: float = 2.0  # [s] at most, before starting
+    min_subscribers: int = 1  # per played topic, to wait for
     delay: float = 0.0  # [s] after the wait
 
 
@@ -70,7 +75,8 @@ def open_bag(path) -> Reader:
     try:
         reader.open()
     except (ReaderError, OSError, ValueError, KeyError) as error:
-        raise FishSimError(f'cannot read bag {path}: {error}') from None
+        reason = ' '.join(str(error).split())  # YAML errors span several lines
+        raise FishSimError(f'cannot read bag {path}: {reason}') from None
     return reader
 
 
@@ -133,17 +139,28 @@ class Player:
             self._play_once(publishers, clock, stop)
             if not options.loop:
                 break
+        # Exiting right after the last publish would drop what reliable subscribers have not
+        # acknowledged yet (ros2 bag play --wait-for-all-acked).
+        deadline = time.monotonic() + ACK_TIMEOUT
+        for publisher in publishers.values():
+            left = max(0.0, deadline - time.monotonic())
+            if not stop.raised and not publisher.wait_for_all_acked(Duration(seconds=left)):
+                node.get_logger().warning(f'{publisher.topic_name}: not every subscriber '
+                                          f'acknowledged the last messages within {ACK_TIMEOUT} s')
 
     def _wait_for_subscribers(self, node: Node, publishers: dict, stop: StopFlag) -> None:
         deadline = time.monotonic() + self.options.wait_for_subscribers
+        wanted = self.options.min_subscribers
         while not stop.raised and time.monotonic() < deadline:
-            if all(p.get_subscription_count() > 0 for p in publishers.values()):
+            if all(p.get_subscription_count() >= wanted for p in publishers.values()):
                 return
             time.sleep(0.01)
-        lonely = [p.topic_name for p in publishers.values() if p.get_subscription_count() == 0]
+        lonely = [p.topic_name for p in publishers.values()
+                  if p.get_subscription_count() < wanted]
         if lonely and not stop.raised:
-            node.get_logger().warning(f'no subscriber on {", ".join(lonely)} after '
-                                      f'{self.options.wait_for_subscribers} s: playing anyway')
+            node.get_logger().warning(f'fewer than {wanted} subscriber(s) on {", ".join(lonely)}'
+                                      f' after {self.options.wait_for_subscribers} s: playing '
+                                      'anyway')
 
     def _sleep_until(self, wall: float, stop: StopFlag) -> None:
         while not stop.raised:
