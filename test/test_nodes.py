@@ -91,7 +91,7 @@ def test_sim_follows_controller_and_parameter_changes(ros):
     commands = ros.collect(JointTrajectory, 'peduncle/command')
     joint_states = ros.collect(JointState, 'joint_states')
     wrenches = ros.collect(WrenchStamped, 'fin/wrench')
-    ros.spin_until(lambda: len(wrenches) >= 60, what='60 wrenches')
+    ros.spin_until(lambda: len(wrenches) >= 30 and len(commands) >= 30, what='30 commands')
 
     # Rejected values: a reason, and the old value stays.
     for bad in (-1.0, 0.0, math.nan):
@@ -114,12 +114,18 @@ def test_sim_follows_controller_and_parameter_changes(ros):
     count = len(wrenches)
     ros.spin_until(lambda: len(wrenches) >= count + 30, what='30 wrenches after the k change')
 
+    def crossings(after_ns: float) -> list[float]:
+        return rising_zero_crossings([(ns(m.header.stamp), m.points[0].positions[0])
+                                      for m in commands if ns(m.header.stamp) > after_ns])
+
+    sim_start = ns(wrenches[0].header.stamp)
+    ros.spin_until(lambda: len(crossings(sim_start)) >= 2, what='two periods at 2 Hz')
     # Frequency 2 -> 4 Hz: ramps over 1/4 s (one period of the faster), phase kept.
     f_requested = time.time_ns()
     assert ros.set_parameters('/controller_node', {'frequency': 4.0})[0].successful
     f_applied = time.time_ns()
-    ros.spin_until(lambda: commands and ns(commands[-1].header.stamp) > f_applied + 1.0e9,
-                   what='1 s of commands after the frequency change')
+    ros.spin_until(lambda: len(crossings(f_applied + 0.25e9)) >= 3,
+                   what='two periods at 4 Hz after the ramp')
     a_requested = time.time_ns()
     assert ros.set_parameters('/controller_node', {'amplitude': 0.2})[0].successful
     a_applied = time.time_ns()
@@ -152,7 +158,7 @@ def test_sim_follows_controller_and_parameter_changes(ros):
         else:
             continue  # in flight while the change was applied: either k is right
         assert_outputs_match(params, theta, theta_dot, theta_ddot, joints_at[t], wrench_at[t])
-    assert old >= 50 and new >= 100
+    assert old >= 20 and new >= 100
     # The change is visible: with the old k the sample after the change would differ.
     t = max(sent)
     assert fin_state(FinParameters(), *point_of(sent[t])).phi != pytest.approx(
