@@ -39,6 +39,15 @@ PHI_TOLERANCE = 1e-12
 #: need ~60 steps for a 4 rad bracket. 200 is a hard ceiling that is never reached in practice.
 MAX_ITERATIONS = 200
 
+#: Plain (unsafeguarded) Newton steps tried on all samples at once before the safeguarded
+#: solver takes over the few that have not converged (|gamma| close to 1, where g' nearly
+#: vanishes); 2-4 steps are typical.
+PLAIN_NEWTON_STEPS = 8
+
+#: Samples solved together: a block's working arrays stay in the CPU cache (the folded solver
+#: holds ~10 arrays of (block, pieces)): about twice as fast as whole 1e6-sample arrays here.
+BLOCK_SAMPLES = 8192
+
 
 class DeflectionError(ArithmeticError):
     """Eq. (8) could not be solved for phi (raised only for non-finite inputs)."""
@@ -46,7 +55,11 @@ class DeflectionError(ArithmeticError):
 
 @dataclass(frozen=True)
 class FinParameters:
-    """Geometry, fluid and joint of the fin (Table 1 defaults, k of the paper's Figs. 6-8)."""
+    """Geometry, fluid and joint of the fin (Table 1 defaults, k of the paper's Figs. 6-8).
+
+    Every field must be a finite number > 0 (ValueError naming it otherwise). The derived values
+    of eqs. (2)-(8) are computed once, here, for the per-message path.
+    """
 
     peduncle_length: float = 0.1  # l [m]
     fin_length: float = 0.06  # b [m]
@@ -310,12 +323,6 @@ def _params_arrays(params: FinParameters | dict) -> dict[str, np.ndarray]:
     return out
 
 
-#: Plain (unsafeguarded) Newton steps tried on all samples at once before the safeguarded
-#: solver takes over the few that have not converged (|gamma| close to 1, where g' nearly
-#: vanishes); 2-4 steps are typical.
-PLAIN_NEWTON_STEPS = 8
-
-
 def _safeguarded_newton_vector(beta: np.ndarray, gamma: np.ndarray, x: np.ndarray,
                                lo: np.ndarray, hi: np.ndarray,
                                lo_negative: np.ndarray | bool) -> np.ndarray:
@@ -443,11 +450,6 @@ def _folded_roots_vector(beta: np.ndarray, gamma: np.ndarray) -> tuple[np.ndarra
     ordered = np.sort(roots, axis=1)  # NaN last
     distinct = np.sum(found, axis=1) - np.sum(ordered[:, 1:] == ordered[:, :-1], axis=1)
     return phi, distinct > 1
-
-
-#: Samples solved together: a block's working arrays stay in the CPU cache (the folded solver
-#: holds ~10 arrays of (block, pieces)), which is 2-3 times faster than whole 1e6-sample arrays.
-BLOCK_SAMPLES = 8192
 
 
 def _solve_deflection_vector(beta: np.ndarray, gamma: np.ndarray):

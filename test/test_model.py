@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pytest
 
+from fish_sim import model
 from fish_sim.model import (
     SMALL_DEFLECTION_LIMIT,
     DeflectionError,
@@ -414,3 +415,29 @@ def test_simulate_cycles_rejects_non_numbers(argument):
 def test_fin_response_rejects_non_number_samples():
     with pytest.raises(ValueError, match='^theta_dot '):
         fin_response(FinParameters(), 0.0, 'fast', 0.0)
+
+
+def test_vector_solver_equals_scalar_solver_on_hard_inputs(monkeypatch):
+    """|gamma| just below 1 (g' nearly vanishes: plain Newton stalls and the safeguarded solver
+    takes over) and strongly folded eq. (8) (|gamma| up to 30, many pieces): the vectorised
+    solver returns the scalar solver's phi to 1e-12 and the same multiple-roots flag."""
+    fallbacks = []
+    safeguarded = model._safeguarded_newton_vector
+
+    def counting(*args):
+        fallbacks.append(args[0].size)
+        return safeguarded(*args)
+
+    monkeypatch.setattr(model, '_safeguarded_newton_vector', counting)
+    near_one = np.concatenate([sign * (1.0 - 10.0 ** -np.arange(1, 13)) for sign in (1, -1)])
+    folded = np.concatenate((np.linspace(1.0, 30.0, 30), -np.linspace(1.0, 30.0, 30)))
+    for gammas, betas in ((near_one, np.linspace(-3.0, 3.0, 301)),
+                          (folded, np.linspace(-20.0, 20.0, 81))):
+        beta, gamma = np.meshgrid(betas, gammas)
+        phi, multiple = model._solve_deflection_vector(beta, gamma)
+        for index in np.ndindex(beta.shape):
+            expected = solve_deflection(float(beta[index]), float(gamma[index]))
+            assert phi[index] == pytest.approx(expected[0], abs=1e-12), index
+            assert multiple[index] == expected[1], index
+        assert np.any(multiple) == (gammas is folded)
+    assert fallbacks  # the safeguarded path did run
