@@ -8,7 +8,6 @@ import signal
 import pytest
 from geometry_msgs.msg import WrenchStamped
 from rclpy.serialization import serialize_message
-from rosgraph_msgs.msg import Clock  # noqa: F401 - the player's /clock type must be installed
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
@@ -65,9 +64,10 @@ def recorded(tmp_path_factory):
     finally:
         ros.close()
     messages = read_bag(bag)
-    # The sim may discover the controller later than the recorder does: the first commands
-    # can have no outputs (the later tests replay every recorded command).
-    assert len(messages[COMMAND]) >= len(messages['/joint_states']) > 300
+    # The sim and the recorder discover the new controller at slightly different moments, so
+    # the first commands may lack outputs or the first outputs their command; the tests below
+    # replay every recorded command.
+    assert len(messages[COMMAND]) > 300 and len(messages['/joint_states']) > 300
     return bag, messages
 
 

@@ -1,4 +1,4 @@
-"""`fishsim play BAG`: publish a bag's messages with their recorded timing, like `ros2 bag play`."""
+"""`fishsim play BAG`: publish a bag's messages with the recorded timing, like `ros2 bag play`."""
 from __future__ import annotations
 
 import argparse

@@ -51,7 +51,8 @@ def to_rosbags_qos(profile) -> Qos:
     return Qos(QosHistory(int(profile.history)), int(profile.depth),
                QosReliability(int(profile.reliability)), QosDurability(int(profile.durability)),
                _qos_time(profile.deadline), _qos_time(profile.lifespan),
-               QosLiveliness(int(profile.liveliness)), _qos_time(profile.liveliness_lease_duration),
+               QosLiveliness(int(profile.liveliness)),
+               _qos_time(profile.liveliness_lease_duration),
                bool(profile.avoid_ros_namespace_conventions))
 
 
@@ -84,7 +85,8 @@ class TypeDefinitions:
                 missing = _UNKNOWN_TYPE.search(str(error))
                 path = _message_file(missing.group(1)) if missing else None
                 if path is None:
-                    raise FishSimError(f'no definition of message type {msgtype}: {error}') from None
+                    raise FishSimError(
+                        f'no definition of message type {msgtype}: {error}') from None
                 self._store.register(get_types_from_msg(path.read_text(), missing.group(1)))
         raise FishSimError(f'no definition of message type {msgtype}: too deeply nested')
 

@@ -1,0 +1,156 @@
+"""Recorder ceiling and 1 kHz controller -> sim -> recorder loss, beside raw rosbags write speed.
+
+Run: /tmp/venv/bin/python bench/bench_recorder.py [--long 60]. Prints a table; asserts nothing.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
+
+from geometry_msgs.msg import WrenchStamped  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
+from rosbags.rosbag2 import Reader, Writer  # noqa: E402
+from rosbags.rosbag2.enums import StoragePlugin  # noqa: E402
+from rosbags.typesys import Stores, get_typestore  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+
+from fish_sim.bag.writer import BagWriter  # noqa: E402
+from ros_harness import RosHarness  # noqa: E402
+
+
+def raw_write_rate(work: Path, storage: str, count: int = 100_000) -> tuple[float, float]:
+    """(rosbags Writer msg/s, BagWriter msg/s) for the same raw WrenchStamped bytes."""
+    raw = serialize_message(WrenchStamped())
+    store = get_typestore(Stores.ROS2_JAZZY)
+    plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
+    start = time.perf_counter()
+    with Writer(work / f'raw_{storage}', version=9, storage_plugin=plugin) as writer:
+        connection = writer.add_connection('/w', 'geometry_msgs/msg/WrenchStamped',
+                                           typestore=store)
+        for i in range(count):
+            writer.write(connection, i, raw)
+    rosbags_rate = count / (time.perf_counter() - start)
+    start = time.perf_counter()
+    with BagWriter(work / f'ours_{storage}', storage, flush_period=0.5) as writer:
+        writer.add_topic('/w', 'geometry_msgs/msg/WrenchStamped')
+        for i in range(count):
+            writer.write('/w', i, raw)
+    return rosbags_rate, count / (time.perf_counter() - start)
+
+
+def bag_counts(bag: Path) -> dict[str, int]:
+    with Reader(bag) as reader:
+        return {c.topic: c.msgcount for c in reader.connections}
+
+
+def recorder_step(ros: RosHarness, work: Path, rate: float | None, seconds: float) -> tuple:
+    """Publish WrenchStamped at `rate` msg/s (None: flat out) into a recorder; (sent/s, lost)."""
+    bag = work / f'step_{rate or "max"}'
+    recorder = ros.start('fishsim', extra_args=['record', '-o', str(bag), 'bench/wrench'])
+    publisher = ros.publisher(WrenchStamped, 'bench/wrench')
+    ros.wait_for_subscribers(publisher, 1, timeout=30.0)
+    message = WrenchStamped()
+    sent = 0
+    start = time.monotonic()
+    while (now := time.monotonic()) - start < seconds:
+        due = sent + 1000 if rate is None else (now - start) * rate
+        while sent < due:
+            publisher.publish(message)
+            sent += 1
+        if rate is not None:
+            time.sleep(0.001)
+    elapsed = time.monotonic() - start
+    publisher.wait_for_all_acked()
+    time.sleep(1.0)
+    recorder.stop(signal.SIGINT)
+    ros.node.destroy_publisher(publisher)
+    received = bag_counts(bag).get('/bench/wrench', 0)
+    return sent / elapsed, sent - received
+
+
+def pipeline(ros: RosHarness, work: Path, seconds: float, rate: float = 1000.0) -> dict:
+    """controller_node at `rate` -> sim_node -> recorder; loss from cross-topic stamp sets."""
+    bag = work / 'pipeline'
+    recorder = ros.start('fishsim', extra_args=['record', '-o', str(bag)])
+    sim = ros.start('sim_node')
+    ros.wait_for_node('/sim_node', timeout=30.0)
+    ros.spin_until(lambda: ros.node.count_subscribers('/joint_states') >= 1
+                   and ros.node.count_subscribers('/fin/wrench') >= 1, 30.0, 'recorder')
+    # The recorder subscribes once a topic has a publisher: offer one before the controller.
+    placeholder = ros.publisher(JointTrajectory, 'peduncle/command')
+    ros.wait_for_subscribers(placeholder, 2, timeout=30.0)
+    controller = ros.start('controller_node', params={'rate': rate})
+    ros.spin_for(seconds)
+    controller.stop(signal.SIGINT)
+    ros.spin_for(1.0)
+    sim.stop(signal.SIGINT)
+    ros.spin_for(1.0)
+    recorder.stop(signal.SIGINT)
+    store = get_typestore(Stores.ROS2_JAZZY)
+    stamps: dict[str, list[int]] = {}
+    with Reader(bag) as reader:
+        wanted = [c for c in reader.connections if c.topic != '/parameter_events']
+        for connection, _, raw in reader.messages(connections=wanted):
+            header = store.deserialize_cdr(raw, connection.msgtype).header
+            stamps.setdefault(connection.topic, []).append(
+                header.stamp.sec * 1_000_000_000 + header.stamp.nanosec)
+    sets = {topic: set(values) for topic, values in stamps.items()}
+    commands = sets['/peduncle/command']
+    # Discovery makes the sim and the recorder hear the controller from slightly different
+    # moments: compare inside the window where both recorded. A command without outputs was
+    # lost by the sim or the recorder (both outputs missing: the sim never saw it); an output
+    # without its command was lost by the recorder.
+    low = max(min(commands), min(sets['/joint_states']))
+    high = min(max(commands), max(sets['/joint_states']))
+    window = {topic: {t for t in values if low <= t <= high} for topic, values in sets.items()}
+    outputs = window['/joint_states'] | window['/fin/wrench']
+    lost = {'/peduncle/command (recorder)': len(outputs - window['/peduncle/command']),
+            '/joint_states': len(window['/peduncle/command'] - window['/joint_states']),
+            '/fin/wrench': len(window['/peduncle/command'] - window['/fin/wrench']),
+            'commands without any output (sim)': len(
+                window['/peduncle/command'] - outputs)}
+    gaps = sorted(b - a for a, b in zip(sorted(commands), sorted(commands)[1:]))
+    return {'commands': len(commands), 'joint_states': len(sets['/joint_states']),
+            'wrenches': len(sets['/fin/wrench']), 'lost': lost,
+            'command rate': len(commands) / ((max(commands) - min(commands)) * 1e-9),
+            'max stamp gap ms': gaps[-1] * 1e-6}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument('--long', type=float, default=60.0, help='pipeline duration [s]')
+    parser.add_argument('--step', type=float, default=3.0, help='seconds per ceiling step')
+    args = parser.parse_args()
+    work = Path(tempfile.mkdtemp(prefix='bench_recorder_'))
+    print(f'work dir {work}; {os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}')
+    print('\n| writer | storage | msg/s |\n|---|---|---|')
+    for storage in ('mcap', 'sqlite3'):
+        rosbags_rate, ours = raw_write_rate(work, storage)
+        print(f'| rosbags Writer, raw bytes | {storage} | {rosbags_rate:,.0f} |')
+        print(f'| BagWriter (flush 0.5 s) | {storage} | {ours:,.0f} |')
+    ros = RosHarness(work)
+    try:
+        print('\n| publisher rate (msg/s) | sent msg/s | lost |\n|---|---|---|')
+        for rate in (2000.0, 4000.0, 8000.0, 12000.0, None):
+            sent_rate, lost = recorder_step(ros, work, rate, args.step)
+            label = 'flat out' if rate is None else f'{rate:,.0f}'
+            print(f'| {label} | {sent_rate:,.0f} | {lost} |', flush=True)
+        result = pipeline(ros, work, args.long)
+        print(f'\ncontroller (1 kHz) -> sim -> recorder, {args.long:.0f} s:')
+        print('| quantity | value |\n|---|---|')
+        for key, value in result.items():
+            print(f'| {key} | {value:,.1f} |' if isinstance(value, float) else
+                  f'| {key} | {value} |')
+    finally:
+        ros.close()
+
+
+if __name__ == '__main__':
+    main()
