@@ -142,8 +142,9 @@ def wrench_values(samples: Samples, i: int) -> tuple[float, float, float]:
 def wrench_cdr(ns: int, samples: Samples, i: int, frame_id: str = 'base_link') -> bytes:
     vector = _types('geometry_msgs/msg/Vector3')
     force_x, force_y, torque_z = wrench_values(samples, i)
-    message = _types(WRENCH)(header=_header(ns, frame_id), wrench=_types('geometry_msgs/msg/Wrench')(
-        force=vector(x=force_x, y=force_y, z=0.0), torque=vector(x=0.0, y=0.0, z=torque_z)))
+    wrench = _types('geometry_msgs/msg/Wrench')(force=vector(x=force_x, y=force_y, z=0.0),
+                                                torque=vector(x=0.0, y=0.0, z=torque_z))
+    message = _types(WRENCH)(header=_header(ns, frame_id), wrench=wrench)
     return TYPESTORE.serialize_cdr(message, WRENCH)
 
 
@@ -290,10 +291,10 @@ def dense_statistics(amplitude: float, frequency: float, k: float):
 
 
 def assert_cycle_matches_model(row: dict, amplitude: float, frequency: float, k: float,
-                               rtol: float = 2e-3) -> None:
+                               rtol: float = 2e-3, kinematics_rtol: float = 1e-5) -> None:
     expected = dense_statistics(amplitude, frequency, k)
-    assert row['frequency_Hz'] == pytest.approx(frequency, rel=1e-6)
-    assert row['amplitude_rad'] == pytest.approx(amplitude, rel=1e-5)
+    assert row['frequency_Hz'] == pytest.approx(frequency, rel=0.1 * kinematics_rtol)
+    assert row['amplitude_rad'] == pytest.approx(amplitude, rel=kinematics_rtol)
     assert row['mean_thrust_N'] == pytest.approx(expected.mean_thrust, rel=rtol)
     assert row['mean_power_W'] == pytest.approx(expected.mean_power, rel=rtol)
     assert row['max_resistance_N'] == pytest.approx(expected.max_resistance, rel=rtol)
@@ -369,7 +370,7 @@ def _recording(samples: Samples, theta: np.ndarray | None = None) -> Recording:
 
 
 def test_cycles_survive_noise_and_a_drifting_neutral_angle():
-    """Noise of 1 % of A and a neutral angle drifting by 0.6 A: one cycle per period."""
+    """Noise of 1 % (and 5 %) of A, a neutral angle drifting by 0.6 A: one cycle per period."""
     samples = sine_samples(cycles=12.5, start=0.4)
     rng = np.random.default_rng(7)
     drift = 0.6 * (math.pi / 9) * samples.t / samples.t[-1]
@@ -382,6 +383,33 @@ def test_cycles_survive_noise_and_a_drifting_neutral_angle():
     middle = 0.5 * (analysis.column('t_start_s') + analysis.column('t_end_s')) + 0.4
     np.testing.assert_allclose(neutral, 0.6 * (math.pi / 9) * middle / samples.t[-1], atol=0.01)
     assert analysis.summary['cycles'] == 11  # noise of 1 % rms is within the steady tolerance
+    noisier = samples.theta + rng.normal(0.0, 0.05 * math.pi / 9, samples.t.size)
+    periods = analyze_recording(_recording(samples, noisier)).column('period_s')
+    assert len(periods) == 11
+    np.testing.assert_allclose(periods, 1.0, atol=0.03)
+
+
+def test_cycles_with_a_gap_are_left_out_of_the_summary():
+    """150 ms without samples around the maximum at 3.25 s (a stalled node)."""
+    samples = sine_samples(cycles=6.5, start=0.0, k=0.2)
+    keep = np.abs(samples.t - 3.25) > 0.075
+    recording = _recording(samples)
+    for name in ('stamp_ns', 't', 'theta', 'theta_dot', 'phi', 'phi_dot', 'drive_torque',
+                 'joint_torque', 'thrust', 'resistance', 'power'):
+        setattr(recording, name, getattr(recording, name)[keep])
+    analysis = analyze_recording(recording)
+    rows = analysis.cycles
+    # The maximum at 3.25 s sets the midline of the crossing at 3 s (found 0.2 ms early here):
+    # cycles [2, 3) and [3, 4) depend on it.
+    assert [row['t_start_s'] for row in rows] == pytest.approx([1, 2, 3, 4, 5], abs=1e-3)
+    assert [row['gap'] for row in rows] == [0, 1, 1, 0, 0]
+    assert 0.145 < rows[2]['max_gap_s'] < 0.16 and rows[0]['max_gap_s'] == pytest.approx(0.005)
+    assert analysis.summary['cycles'] == 3 and analysis.summary['gap_cycles'] == 2
+    assert [segment['cycles'] for segment in analysis.summary['segments']] == [3]  # gaps skipped
+    for row in rows:
+        if not row['gap']:
+            assert_cycle_matches_model(row, math.pi / 9, 1.0, 0.2)
+    assert analysis.summary['mean_thrust_N'] == pytest.approx(rows[0]['mean_thrust_N'], rel=1e-9)
 
 
 def test_no_oscillation_is_a_readable_error():

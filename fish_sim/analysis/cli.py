@@ -40,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='passive fin joint name in joint_states (default: %(default)s)')
     parser.add_argument('--hysteresis', type=float, default=None, metavar='RAD',
                         help='smallest swing of theta that counts as a turning point '
-                             '(default: 5%% of theta\'s half range)')
+                             "(default: 25%% of theta's half range)")
     parser.add_argument('--steady-tolerance', type=float, default=DEFAULT_STEADY_TOLERANCE,
                         help='rms departure of theta from a sinusoid, relative to the amplitude, '
                              'above which a cycle is a transition (default: %(default)s)')
@@ -64,7 +64,7 @@ def _format_table(rows: list[dict]) -> list[str]:
             f'{row["amplitude_rad"]:>7.4f} {1e3 * row["mean_thrust_N"]:>9.4f} '
             f'{row["max_resistance_N"]:>8.5f} {1e3 * row["mean_power_W"]:>9.4f} '
             f'{row["max_abs_phi_rad"]:>8.5f} {"" if stiffness is None else f"{stiffness:g}":>6}'
-            f'  {"transition" if row["transition"] else ""}'
+            f'  {"transition" if row["transition"] else ""}{" gap" if row["gap"] else ""}'
             f'{" flagged" if row["flagged_samples"] else ""}')
     return lines
 
@@ -93,7 +93,7 @@ def _run(args: argparse.Namespace) -> int:
     summary = analysis.summary
     print(f'{bag}: {summary["samples"]} samples ({recording.joint_states_topic} + '
           f'{recording.wrench_topic}), {summary["cycles_total"]} complete cycles, '
-          f'{summary["transition_cycles"]} transition')
+          f'{summary["transition_cycles"]} transition, {summary["gap_cycles"]} with a gap')
     for line in _format_table(analysis.cycles):
         print(line)
     if summary['cycles']:
@@ -104,7 +104,7 @@ def _run(args: argparse.Namespace) -> int:
               f'max |phi| = {summary["max_abs_phi_rad"]:.5f} rad, '
               f'{summary["flagged_samples"]} flagged samples')
     else:
-        print('summary: no steady cycle (every cycle is a transition): summary values are null')
+        print('summary: no steady cycle (each is a transition or has a gap): values are null')
     for what, count in (('joint_states without a matching wrench', 'unmatched_joint_states'),
                         ('wrenches without matching joint_states', 'unmatched_wrenches'),
                         ('joint_states without the two joints', 'skipped_joint_states')):

@@ -19,15 +19,18 @@ MODEL_PARAMETERS = ('joint_stiffness', 'peduncle_length', 'fin_length', 'fin_hei
 PARAMETER_COLUMNS = tuple(f'param_{name}' for name in (*RAMPED_PARAMETERS, *MODEL_PARAMETERS))
 
 #: Default hysteresis of the turning-point detector, as a fraction of theta's overall half range.
-DEFAULT_HYSTERESIS = 0.05
+DEFAULT_HYSTERESIS = 0.25
 #: Default limit of the rms residual of a sinusoid fit, relative to the cycle's amplitude,
 #: above which a cycle counts as a transition.
 DEFAULT_STEADY_TOLERANCE = 0.02
+#: A cycle whose boundaries rest on samples further apart than this many median sample
+#: intervals has a gap (a stalled publisher, lost messages): its numbers are not trusted.
+GAP_FACTOR = 4.0
 
 COLUMNS = ('cycle', 't_start_s', 't_end_s', 'period_s', 'frequency_Hz', 'amplitude_rad',
            'neutral_angle_rad', 'mean_thrust_N', 'min_thrust_N', 'max_thrust_N',
            'max_resistance_N', 'mean_power_W', 'max_abs_phi_rad', 'samples', 'flagged_samples',
-           'transition', 'transition_reason', *PARAMETER_COLUMNS)
+           'max_gap_s', 'gap', 'transition', 'transition_reason', *PARAMETER_COLUMNS)
 
 
 @dataclass
@@ -85,16 +88,20 @@ def turning_points(theta: np.ndarray, hysteresis: float) -> list[tuple[int, int]
 
 
 def _refine_extremum(t: np.ndarray, y: np.ndarray, index: int) -> tuple[float, float]:
-    """(time, value) of the parabola through the sample and its neighbours."""
-    y0, y1, y2 = y[index - 1], y[index], y[index + 1]
-    curvature = y0 - 2.0 * y1 + y2
+    """(time, value) of the vertex of the parabola through the sample and its two neighbours.
+
+    The samples need not be evenly spaced (a late timer tick, a dropped message).
+    """
+    h0, h2 = t[index - 1] - t[index], t[index + 1] - t[index]  # h0 < 0 < h2 [s]
+    d0, d2 = (y[index - 1] - y[index]) / h0, (y[index + 1] - y[index]) / h2
+    curvature = (d2 - d0) / (h2 - h0)  # y = y1 + slope*x + curvature*x^2 around t[index]
     if curvature == 0.0:
-        return float(t[index]), float(y1)
-    shift = 0.5 * (y0 - y2) / curvature  # in samples, within [-0.5, 0.5] at a true extremum
-    if abs(shift) > 1.0:
-        return float(t[index]), float(y1)
-    step = t[index + 1] - t[index] if shift > 0 else t[index] - t[index - 1]
-    return float(t[index] + shift * step), float(y1 - 0.25 * (y0 - y2) * shift)
+        return float(t[index]), float(y[index])
+    slope = d2 - curvature * h2
+    shift = -0.5 * slope / curvature
+    if not h0 <= shift <= h2:  # not an extremum between the neighbours: keep the sample
+        return float(t[index]), float(y[index])
+    return float(t[index] + shift), float(y[index] - 0.25 * slope * slope / curvature)
 
 
 def upward_crossings(t: np.ndarray, theta: np.ndarray, points: list[tuple[int, int]]):
@@ -211,7 +218,7 @@ def analyze_recording(recording: Recording, hysteresis: float | None = None,
                       steady_tolerance: float = DEFAULT_STEADY_TOLERANCE) -> Analysis:
     """Cycles between successive upward crossings of theta, their statistics and the summary.
 
-    hysteresis [rad]: smallest swing that counts as a turning point; default 5 % of theta's
+    hysteresis [rad]: smallest swing that counts as a turning point; default 25 % of theta's
     overall half range. steady_tolerance: a cycle whose theta departs from a sinusoid by more
     than this fraction of its amplitude (rms) is a transition.
     """
@@ -235,6 +242,8 @@ def analyze_recording(recording: Recording, hysteresis: float | None = None,
     means = {name: interval_means(t, getattr(recording, name), starts, ends)
              for name in ('thrust', 'power')}
     windows = _change_windows(recording, starts, ends)
+    intervals = np.diff(t)
+    gap_limit = GAP_FACTOR * float(np.median(intervals))
     rows = []
     steady = np.zeros(starts.size, dtype=bool)
     for number, (start, end) in enumerate(zip(starts, ends)):
@@ -254,7 +263,12 @@ def analyze_recording(recording: Recording, hysteresis: float | None = None,
             residual = _sinusoid_residual(cycle_t, cycle_theta, period) / amplitude
             if residual > steady_tolerance:
                 reasons.append(f'theta departs from a sinusoid by {100 * residual:.1f} % rms')
-        steady[number] = not reasons
+        # The samples that decide this cycle: from the minimum before its start crossing to
+        # the maximum after its end crossing (the extremes set the crossings' midlines).
+        last_index = rises[number + 1][1]
+        last_index = t.size - 1 if last_index is None else last_index
+        max_gap = float(np.max(intervals[rises[number][0]:last_index]))
+        steady[number] = not reasons and max_gap <= gap_limit
         row = {
             'cycle': number,
             't_start_s': float(start),
@@ -271,6 +285,8 @@ def analyze_recording(recording: Recording, hysteresis: float | None = None,
             'max_abs_phi_rad': float(np.max(np.abs(phi))),
             'samples': int(phi.size),
             'flagged_samples': int(np.sum(np.abs(phi) > SMALL_DEFLECTION_LIMIT)),
+            'max_gap_s': max_gap,
+            'gap': int(max_gap > gap_limit),
             'transition': int(bool(reasons)),
             'transition_reason': '; '.join(reasons),
         }
@@ -305,12 +321,16 @@ def _aggregate(rows: list[dict]) -> dict:
 
 
 def _segments(rows: list[dict], steady: np.ndarray, tolerance: float) -> list[dict]:
-    """Runs of consecutive steady cycles with the same parameters, frequency and amplitude."""
+    """Runs of steady cycles with the same parameters, frequency and amplitude.
+
+    A transition ends a run; a cycle with a gap is left out of it but does not end it.
+    """
     segments: list[list[dict]] = []
     previous = None
     for row, is_steady in zip(rows, steady):
-        if not is_steady:
+        if row['transition']:
             previous = None
+        if not is_steady:
             continue
         same = previous is not None and all(
             row[name] == previous[name] for name in PARAMETER_COLUMNS) and all(
@@ -348,12 +368,14 @@ def _summary(recording: Recording, rows: list[dict], steady: np.ndarray, hystere
         'duration_s': float(recording.t[-1]),
         'cycles': len(steady_rows),
         'cycles_total': len(rows),
-        'transition_cycles': len(rows) - len(steady_rows),
+        'transition_cycles': sum(row['transition'] for row in rows),
+        'gap_cycles': sum(row['gap'] for row in rows),
         'summary_over': 'steady cycles: complete cycles (upward crossing to upward crossing) '
-                        'not flagged as transition',
+                        'with transition = 0 and gap = 0',
         **(_aggregate(steady_rows) if steady_rows else empty),
         'small_deflection_limit_rad': SMALL_DEFLECTION_LIMIT,
         'hysteresis_rad': hysteresis,
+        'gap_limit_s': GAP_FACTOR * float(np.median(np.diff(recording.t))),
         'steady_tolerance': tolerance,
         'parameters': {
             name: {'node': history[-1].node,

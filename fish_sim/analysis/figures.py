@@ -64,6 +64,11 @@ def write_figures(analysis: Analysis, recording: Recording, out_dir: Path) -> li
         lines += twin.plot(t, theta, color='tab:gray', linestyle='--',
                            label=r'peduncle angle $\theta$')
         twin.set_ylabel(r'peduncle angle $\theta$ [rad]')
+        if ylabel.endswith('[rad]'):  # same unit on both axes: one scale, or the eye is misled
+            low = min(axis.get_ylim()[0], twin.get_ylim()[0])
+            high = max(axis.get_ylim()[1], twin.get_ylim()[1])
+            axis.set_ylim(low, high)
+            twin.set_ylim(low, high)
         axis.legend(lines, [line.get_label() for line in lines], loc='lower center',
                     bbox_to_anchor=(0.5, 1.0), ncol=len(lines), frameon=False, fontsize='small')
         figure.suptitle(f'{title} over two cycles ({suffix})', fontsize='medium')

@@ -223,6 +223,7 @@ class _Layout:
 
     def __init__(self, raw: bytes, msgtype: str) -> None:
         self.arrays: dict[str, tuple[int, int]] = {}  # field -> (offset, count)
+        self.padding: list[tuple[int, int]] = []  # [start, end) of alignment and trailing bytes
         self.names: list[str] = []
         self.valid = False
         try:
@@ -237,7 +238,9 @@ class _Layout:
 
         def align(n: int) -> None:
             nonlocal position
-            position = 4 + (position - 4 + n - 1) // n * n
+            aligned = 4 + (position - 4 + n - 1) // n * n
+            self.padding.append((position, aligned))
+            position = aligned
 
         def string() -> str:
             nonlocal position
@@ -267,13 +270,17 @@ class _Layout:
                 position += 8 * count
         # rclpy pads some messages at the end (ENVIRONMENT.md): allow up to 7 trailing bytes.
         self.valid = 0 <= len(raw) - position < 8
+        self.padding.append((position, len(raw)))
 
     def value_mask(self, size: int) -> np.ndarray:
-        """True where the bytes may differ between messages of this layout (stamp and floats)."""
+        """True where bytes may differ between messages of this layout: the stamp, the floats
+        and the padding (whose content is garbage in rclpy's serialization)."""
         mask = np.zeros(size, dtype=bool)
         mask[4:12] = True
         for offset, count in self.arrays.values():
             mask[offset:offset + 8 * count] = True
+        for start, end in self.padding:
+            mask[start:end] = True
         return mask
 
 
@@ -422,8 +429,8 @@ def load_recording(path: str | Path, joint_states_topic: str | None = None,
 
     Topics are found by name suffix and type (namespaced or remapped names work) unless given.
     fast=False reads and decodes every message through rosbags (the reference the fast paths
-    are tested against). Raises FishSimError (one readable line) for a missing, unreadable, foreign or
-    empty bag.
+    are tested against). Raises FishSimError (one readable line) for a missing, unreadable,
+    foreign or empty bag.
     """
     path = Path(path)
     reader, target = _open_reader(path)
@@ -485,7 +492,8 @@ def load_recording(path: str | Path, joint_states_topic: str | None = None,
                            'header.stamp: cannot pair the samples')
     joints = joint_values[joint_index]
     wrench = wrench_values[wrench_index]
-    finite = np.all(np.isfinite(joints), axis=1) & np.all(np.isfinite(wrench[:, [0, 1, 5]]), axis=1)
+    used = wrench[:, [0, 1, 5]]  # force.x, force.y, torque.z
+    finite = np.all(np.isfinite(joints), axis=1) & np.all(np.isfinite(used), axis=1)
     stamps, joints, wrench = stamps[finite], joints[finite], wrench[finite]
     if stamps.size == 0:
         raise FishSimError(f'every paired sample of {path} holds a non-finite value')

@@ -93,7 +93,7 @@ def _scan_records(buffer: bytes, start: int, end: int, wanted: set[int], out: di
             if channel_id in wanted:
                 out[channel_id].append((log_time, buffer[content + 22:position]))
         elif opcode == OP_CHUNK:
-            chunks.append((content, length))
+            chunks.append(content)
         elif opcode == OP_DATA_END:
             return True
     return False
@@ -110,10 +110,10 @@ def read_topics(path: Path, topics: set[str], decompress_messages: bool = False)
         channels = summary_topics(data)
         wanted = {channel_id for channel_id, topic in channels.items() if topic in topics}
         out: dict[int, list] = {channel_id: [] for channel_id in wanted}
-        chunks: list[tuple[int, int]] = []
+        chunks: list[int] = []
         if not _scan_records(data, len(MAGIC), len(data) - len(MAGIC), wanted, out, chunks):
             raise ScanError('no DataEnd record')
-        for content, length in chunks:
+        for content in chunks:
             _, _, size, _ = _CHUNK.unpack_from(data, content)
             compression, position = _string(data, content + _CHUNK.size)
             (records_length,) = _U64.unpack_from(data, position)
