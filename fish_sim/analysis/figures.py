@@ -37,6 +37,18 @@ def _title_suffix(analysis: Analysis, first: int) -> str:
     return text
 
 
+def _align_zeros(axis, twin) -> None:
+    """Put 0 at the same height on both axes (as in the paper's figures) when both cross 0."""
+    limits = [axis.get_ylim(), twin.get_ylim()]
+    heights = [-low / (high - low) for low, high in limits]  # where 0 sits, 0 = bottom
+    if not all(0.1 < height < 0.9 for height in heights):
+        return  # e.g. power >= 0: aligning would waste half the plot
+    target = max(heights)
+    for ax, (low, high), height in zip((axis, twin), limits, heights):
+        if height < target:  # lower the bottom until 0 sits at the target height
+            ax.set_ylim(-target * high / (1.0 - target), high)
+
+
 def write_figures(analysis: Analysis, recording: Recording, out_dir: Path) -> list[Path]:
     """thrust.png, resistance.png, power.png, deflection.png in out_dir; returns the paths."""
     import matplotlib
@@ -69,6 +81,8 @@ def write_figures(analysis: Analysis, recording: Recording, out_dir: Path) -> li
             high = max(axis.get_ylim()[1], twin.get_ylim()[1])
             axis.set_ylim(low, high)
             twin.set_ylim(low, high)
+        else:
+            _align_zeros(axis, twin)
         axis.legend(lines, [line.get_label() for line in lines], loc='lower center',
                     bbox_to_anchor=(0.5, 1.0), ncol=len(lines), frameon=False, fontsize='small')
         figure.suptitle(f'{title} over two cycles ({suffix})', fontsize='medium')
