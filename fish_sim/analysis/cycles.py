@@ -39,6 +39,7 @@ class Analysis:
 
     cycles: list[dict]
     summary: dict
+    #: per cycle: neither a transition nor a gap (the cycles the summary is over)
     steady: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
 
     def column(self, name: str) -> np.ndarray:
