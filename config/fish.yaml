@@ -23,3 +23,6 @@
     peduncle_joint: peduncle_joint
     fin_joint: caudal_fin_joint
     command_timeout: 0.5  # [s]
+    joint_model: quasi_static  # the paper's eq. (8); dynamic: msg_docs/dynamics.md
+    added_mass_coefficient: 1.0  # C_a [-] (dynamic model)
+    joint_damping_ratio: 0.05  # zeta [-] (dynamic model)

@@ -351,6 +351,11 @@ class DynamicFin:
         return self._natural_frequency
 
     @property
+    def steady(self) -> bool:
+        """Whether the states at the last two drive-cycle starts agree (STREAM_STEADY_TOLERANCE)."""
+        return self._steady
+
+    @property
     def drive_frequency(self) -> float:
         """Drive frequency [Hz] from the last two upward zero crossings of theta_dot; nan until
         two crossings were seen."""

@@ -8,6 +8,7 @@ from dataclasses import replace
 from typing import NamedTuple
 
 from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -16,7 +17,9 @@ from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from fish_sim.model import SMALL_DEFLECTION_LIMIT, FinParameters, FinState, fin_state
+from fish_sim.dynamics import (QUASI_STATIC_FREQUENCY_RATIO, DynamicFin, DynamicParameters,
+                               natural_frequency)
+from fish_sim.model import SMALL_DEFLECTION_LIMIT, FinParameters, fin_state
 from fish_sim.ros_common import (COMMAND_TOPIC, DATA_QOS, JOINT_STATES_TOPIC, WRENCH_TOPIC,
                                  StartupError, float_descriptor, run_node,
                                  string_descriptor)
@@ -40,8 +43,23 @@ NAME_PARAMETERS = {
                   'not the peduncle joint'),
 }
 
+#: The two fin-joint models (msg_docs/dynamics.md): eq. (8)'s static balance, or the joint ODE.
+JOINT_MODELS = ('quasi_static', 'dynamic')
+
+#: Dynamic-model parameters -> (description, default, upper bound); both >= 0.
+DYNAMIC_PARAMETERS = {
+    'added_mass_coefficient': ('C_a: scale of the flat-plate added mass (pi/4)*rho*h^2 [-], '
+                               'joint_model dynamic', 1.0, 10.0),
+    'joint_damping_ratio': ('zeta: viscous damping ratio of the fin joint [-], '
+                            'joint_model dynamic', 0.05, 10.0),
+}
+
 #: [s] wall time between two warnings about dropped commands of the same kind.
 DROP_WARNING_PERIOD = 1.0
+
+DIAGNOSTICS_TOPIC = 'fin/diagnostics'
+#: [s] node-clock period of fin/diagnostics (validity flags, natural frequency).
+DIAGNOSTICS_PERIOD = 1.0
 
 
 class CommandError(ValueError):
@@ -68,7 +86,35 @@ class Sample(NamedTuple):
     time_ns: int
     theta: float  # [rad]
     theta_dot: float | None  # [rad/s]; None when it was neither sent nor estimable
+    theta_ddot: float  # [rad/s^2] as used for this sample
     phi: float  # [rad]
+
+
+class Validity:
+    """Counts of flagged samples since the last fin/diagnostics message, and the drive
+    frequency estimated from upward zero crossings of theta_dot (a cycle's start)."""
+
+    def __init__(self) -> None:
+        self.samples = 0
+        self.large_deflection = 0
+        self.multiple_roots = 0
+        self.drive_frequency = math.nan  # [Hz]
+        self._last_crossing_ns: int | None = None
+        self._last_theta_dot: float | None = None
+
+    def add(self, time_ns: int, theta_dot: float, large_deflection: bool,
+            multiple_roots: bool) -> None:
+        self.samples += 1
+        self.large_deflection += bool(large_deflection)
+        self.multiple_roots += bool(multiple_roots)
+        if self._last_theta_dot is not None and self._last_theta_dot < 0.0 <= theta_dot:
+            if self._last_crossing_ns is not None and time_ns > self._last_crossing_ns:
+                self.drive_frequency = 1e9 / (time_ns - self._last_crossing_ns)
+            self._last_crossing_ns = time_ns
+        self._last_theta_dot = theta_dot
+
+    def clear_counts(self) -> None:
+        self.samples = self.large_deflection = self.multiple_roots = 0
 
 
 class SimNode(Node):
@@ -84,6 +130,11 @@ class SimNode(Node):
             self.declare_parameter(name, default, string_descriptor(description))
         self.declare_parameter('command_timeout', 0.5, float_descriptor(
             'warn once when no command arrived for this long [s], > 0', 0.0, 3600.0))
+        self.declare_parameter('joint_model', 'quasi_static', string_descriptor(
+            'fin-joint model [-]: quasi_static (the paper, eq. 8) or dynamic (joint ODE with '
+            'added mass, inertia, damping and fin rate; msg_docs/dynamics.md)'))
+        for name, (description, default, high) in DYNAMIC_PARAMETERS.items():
+            self.declare_parameter(name, default, float_descriptor(description, 0.0, high))
         # Values from a params file or -p passed the descriptors only: check them like a set.
         reason = self._check_parameters({})
         if reason is not None:
@@ -93,6 +144,9 @@ class SimNode(Node):
         self.add_post_set_parameters_callback(self.on_parameters_set)
 
         self._previous: Sample | None = None
+        self._dynamic_fin = DynamicFin(self._dynamic)
+        self._validity = Validity()
+        self._log_natural_frequency()
         self._last_command_time: Time | None = None
         self._timeout_warned = False
         self._drops: dict[str, tuple[float, int]] = {}  # kind -> (last warning [s], unreported)
@@ -101,6 +155,8 @@ class SimNode(Node):
         self._wrench = self.create_publisher(WrenchStamped, WRENCH_TOPIC, DATA_QOS)
         self.create_subscription(JointTrajectory, COMMAND_TOPIC, self.on_command, DATA_QOS)
         self._watchdog = self.create_timer(self._timeout / 4.0, self.on_watchdog)
+        self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        self.create_timer(DIAGNOSTICS_PERIOD, self.on_diagnostics_timer)
 
     # --- parameters ------------------------------------------------------------------------
 
@@ -111,6 +167,9 @@ class SimNode(Node):
         self._peduncle_joint = self.get_parameter('peduncle_joint').value
         self._fin_joint = self.get_parameter('fin_joint').value
         self._timeout = self.get_parameter('command_timeout').value
+        self._joint_model = self.get_parameter('joint_model').value
+        self._dynamic = DynamicParameters(
+            self._fin, **{name: self.get_parameter(name).value for name in DYNAMIC_PARAMETERS})
 
     def _check_parameters(self, changes: dict) -> str | None:
         """Why the current values updated with `changes` are unusable, or None.
@@ -118,12 +177,17 @@ class SimNode(Node):
         Catches what the descriptors' inclusive ranges let through: zero, NaN, empty names, and
         the cross-parameter rule that the two joints of joint_states have different names.
         """
-        names = (*MODEL_PARAMETERS, *NAME_PARAMETERS, 'command_timeout')
+        names = (*MODEL_PARAMETERS, *NAME_PARAMETERS, *DYNAMIC_PARAMETERS, 'command_timeout',
+                 'joint_model')
         values = {name: changes.get(name, self.get_parameter(name).value) for name in names}
         try:
-            FinParameters(**{name: values[name] for name in MODEL_PARAMETERS})
+            DynamicParameters.from_values(
+                **{name: values[name] for name in (*MODEL_PARAMETERS, *DYNAMIC_PARAMETERS)})
         except ValueError as error:
             return str(error)
+        if values['joint_model'] not in JOINT_MODELS:
+            return (f'joint_model must be one of {", ".join(JOINT_MODELS)}, '
+                    f'got {values["joint_model"]!r}')
         for name in NAME_PARAMETERS:
             if not str(values[name]).strip():
                 return f'{name} must not be empty'
@@ -142,13 +206,25 @@ class SimNode(Node):
 
     def on_parameters_set(self, parameters: list[Parameter]) -> None:
         """Applies accepted values; the next command uses them."""
-        old_timeout = self._timeout
+        old_timeout, old_model = self._timeout, self._joint_model
         self._read_parameters()
         if self._timeout != old_timeout:
             self.destroy_timer(self._watchdog)
             self._watchdog = self.create_timer(self._timeout / 4.0, self.on_watchdog)
+        # The ODE keeps its state (phi, phi_dot) through a parameter change; a switch of model
+        # restarts it from the quasi-static deflection at the next command.
+        self._dynamic_fin.set_parameters(self._dynamic)
+        if self._joint_model != old_model:
+            self._previous = None
         changed = ', '.join(f'{p.name}={p.value}' for p in parameters)
         self.get_logger().info(f'parameters set: {changed}')
+        self._log_natural_frequency()
+
+    def _log_natural_frequency(self) -> None:
+        self.get_logger().info(
+            f'fin joint: f_n = {natural_frequency(self._dynamic):.3f} Hz in water '
+            f'(k = {self._fin.joint_stiffness} N*m/rad); quasi-static model trusted below '
+            f'f/f_n = {QUASI_STATIC_FREQUENCY_RATIO}; joint_model = {self._joint_model}')
 
     # --- commands --------------------------------------------------------------------------
 
@@ -217,20 +293,43 @@ class SimNode(Node):
             if continuous and known_theta_dot is not None and previous.theta_dot is not None:
                 theta_ddot = (known_theta_dot - previous.theta_dot) / dt  # [rad/s^2]
         try:
-            state = fin_state(self._fin, command.theta, theta_dot, theta_ddot)
+            if self._joint_model == 'dynamic':
+                state = self._dynamic_state(command, theta_dot, theta_ddot,
+                                            previous if continuous else None, dt)
+                phi_dot, multiple_roots = state.phi_dot, False  # the ODE has one solution
+            else:
+                state = fin_state(self._fin, command.theta, theta_dot, theta_ddot)
+                phi_dot = (state.phi - previous.phi) / dt if continuous else 0.0  # [rad/s]
+                multiple_roots = state.multiple_roots
         except (ValueError, ArithmeticError) as error:
             self._warn_dropped(CommandError('model', str(error)))
             return
-        phi_dot = (state.phi - previous.phi) / dt if continuous else 0.0  # [rad/s]
-        self._previous = Sample(command.time_ns, command.theta, known_theta_dot, state.phi)
-        if state.large_deflection or state.multiple_roots:
+        self._previous = Sample(command.time_ns, command.theta, known_theta_dot, theta_ddot,
+                                state.phi)
+        self._validity.add(command.time_ns, theta_dot, state.large_deflection, multiple_roots)
+        if state.large_deflection or multiple_roots:
             self.get_logger().warning(
                 f'|phi| = {abs(state.phi):.3f} rad > {SMALL_DEFLECTION_LIMIT} rad or eq. (8) has '
                 'several roots: outside the small-deformation model', throttle_duration_sec=5.0)
         self._publish(command, theta_dot, state, phi_dot)
 
-    def _publish(self, command: Command, theta_dot: float, state: FinState,
-                 phi_dot: float) -> None:
+    def _dynamic_state(self, command: Command, theta_dot: float, theta_ddot: float,
+                       previous: Sample | None, dt: float):
+        """The joint ODE from the previous accepted sample to this one. Without one (start,
+        gap, model switch) the ODE restarts at rest in the quasi-static deflection."""
+        fin = self._dynamic_fin
+        if previous is None:
+            start = fin_state(self._fin, command.theta, theta_dot, theta_ddot)
+            fin.reset(phi=start.phi, phi_dot=0.0)
+            state = fin.evaluate(command.theta, theta_dot, theta_ddot)
+        else:
+            previous_theta_dot = previous.theta_dot if previous.theta_dot is not None else 0.0
+            state = fin.step(dt, previous.theta, previous_theta_dot, previous.theta_ddot,
+                             command.theta, theta_dot, theta_ddot)
+        return state
+
+    def _publish(self, command: Command, theta_dot: float, state, phi_dot: float) -> None:
+        """`state` is a FinState (quasi_static) or a DynamicState (dynamic): same fields."""
         joints = JointState()
         joints.header.stamp = command.stamp
         joints.name = [self._peduncle_joint, self._fin_joint]
@@ -245,6 +344,39 @@ class SimNode(Node):
         wrench.wrench.torque.z = self._fin.lever_arm * state.resistance  # r*F_D [N*m] about +z
         self._joint_states.publish(joints)
         self._wrench.publish(wrench)
+
+    def on_diagnostics_timer(self) -> None:
+        """fin/diagnostics: the model's validity over the last period (msg_docs/dynamics.md)."""
+        validity = self._validity
+        f_n = natural_frequency(self._dynamic)
+        ratio = validity.drive_frequency / f_n
+        problems = []
+        if validity.large_deflection:
+            problems.append(f'{validity.large_deflection} samples with |phi| > '
+                            f'{SMALL_DEFLECTION_LIMIT} rad')
+        if validity.multiple_roots:
+            problems.append(f'{validity.multiple_roots} samples where eq. (8) has several roots')
+        if self._joint_model == 'quasi_static' and ratio > QUASI_STATIC_FREQUENCY_RATIO:
+            problems.append(f'f/f_n = {ratio:.2f} > {QUASI_STATIC_FREQUENCY_RATIO}: use '
+                            'joint_model dynamic')
+        steady = self._dynamic_fin.steady if self._joint_model == 'dynamic' else True
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.WARN if problems else DiagnosticStatus.OK,
+            name=f'{self.get_name()}: fin model', hardware_id=self._fin_joint,
+            message='; '.join(problems) if problems else 'within the model\'s assumptions')
+        status.values = [KeyValue(key=key, value=str(value)) for key, value in (
+            ('joint_model', self._joint_model),
+            ('natural_frequency_Hz', f'{f_n:.6g}'),
+            ('drive_frequency_Hz', f'{validity.drive_frequency:.6g}'),
+            ('frequency_ratio', f'{ratio:.6g}'),
+            ('samples', validity.samples),
+            ('large_deflection_samples', validity.large_deflection),
+            ('multiple_root_samples', validity.multiple_roots),
+            ('steady', steady))]
+        message = DiagnosticArray(status=[status])
+        message.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics.publish(message)
+        validity.clear_counts()
 
     def on_watchdog(self) -> None:
         if self._last_command_time is None or self._timeout_warned:

@@ -1,0 +1,104 @@
+"""sim_node's joint_model switch through the real nodes: outputs follow the dynamic model."""
+from __future__ import annotations
+
+import math
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import WrenchStamped
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from fish_sim.dynamics import DynamicFin, DynamicParameters
+from fish_sim.model import FinParameters, fin_state
+
+
+def stamp_ns(message) -> int:
+    return message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
+
+
+def test_joint_model_switch_at_runtime_follows_dynamic_model(ros):
+    commands = ros.collect(JointTrajectory, 'peduncle/command')
+    joints = ros.collect(JointState, 'joint_states')
+    wrenches = ros.collect(WrenchStamped, 'fin/wrench')
+    diagnostics = ros.collect(DiagnosticArray, 'fin/diagnostics')
+    ros.start('sim_node')
+    ros.start('controller_node', params={'rate': 500.0})
+    ros.spin_until(lambda: len(joints) > 100, what='quasi-static outputs')
+
+    switched_at = len(joints)
+    results = ros.set_parameters('/sim_node', {'joint_model': 'dynamic'})
+    assert results[0].successful, results[0].reason
+    rejected = ros.set_parameters('/sim_node', {'joint_model': 'elastic'})
+    assert not rejected[0].successful and 'joint_model' in rejected[0].reason
+    assert ros.get_parameters('/sim_node', ['joint_model'])['joint_model'] == 'dynamic'
+    for bad in (-0.1, math.nan):
+        result = ros.set_parameters('/sim_node', {'joint_damping_ratio': bad})[0]
+        assert not result.successful
+    ros.spin_until(lambda: len(joints) > switched_at + 1500, what='dynamic outputs')
+    last = stamp_ns(joints[-1])
+    ros.spin_until(lambda: wrenches and stamp_ns(wrenches[-1]) >= last, what='the last wrench')
+
+    by_stamp = {stamp_ns(c): c.points[0] for c in commands}
+    wrench_by_stamp = {stamp_ns(w): w for w in wrenches}
+    fin = FinParameters()
+    # The first dynamic sample restarts the ODE at the quasi-static deflection with phi_dot = 0;
+    # from the next one on phi leaves eq. (8)'s value.
+    after = joints[switched_at:]
+    start = None
+    for index, message in enumerate(after):
+        point = by_stamp[stamp_ns(message)]
+        static = fin_state(fin, point.positions[0], point.velocities[0], point.accelerations[0])
+        if abs(message.position[1] - static.phi) > 1e-9:
+            start = index - 1
+            break
+    assert start is not None and start >= 0, 'the outputs never left the quasi-static model'
+    assert after[start].velocity[1] == 0.0
+
+    model = DynamicFin(DynamicParameters())
+    previous = None
+    compared = 0
+    for message in after[start:]:
+        point = by_stamp[stamp_ns(message)]
+        sample = (point.positions[0], point.velocities[0], point.accelerations[0])
+        if previous is None:
+            model.reset(phi=fin_state(fin, *sample).phi)
+            state = model.evaluate(*sample)
+        else:
+            dt = (stamp_ns(message) - previous[0]) * 1e-9
+            state = model.step(dt, *previous[1], *sample)
+        previous = (stamp_ns(message), sample)
+        assert message.position[1] == pytest.approx(state.phi, rel=1e-9, abs=1e-15)
+        assert message.velocity[1] == pytest.approx(state.phi_dot, rel=1e-9, abs=1e-15)
+        assert message.effort[1] == pytest.approx(state.joint_torque, rel=1e-9, abs=1e-15)
+        wrench = wrench_by_stamp[stamp_ns(message)].wrench
+        assert wrench.force.x == pytest.approx(state.thrust, rel=1e-9, abs=1e-15)
+        assert wrench.force.y == pytest.approx(-state.resistance, rel=1e-9, abs=1e-15)
+        compared += 1
+    assert compared > 1000
+    # After a few cycles the dynamic deflection is DYNAMICS.md's 0.0970 rad, not eq. (8)'s 0.0588.
+    steady_phi = max(abs(m.position[1]) for m in after[-500:])
+    assert steady_phi == pytest.approx(0.0970, rel=1e-2)
+
+    ros.spin_until(lambda: any(
+        dict((v.key, v.value) for v in d.status[0].values).get('joint_model') == 'dynamic'
+        for d in diagnostics), what='diagnostics in dynamic mode')
+    values = dict((v.key, v.value) for v in diagnostics[-1].status[0].values)
+    # DYNAMICS.md: f_n = 3.91 Hz for k = 0.1 N*m/rad.
+    assert float(values['natural_frequency_Hz']) == pytest.approx(3.91, rel=1e-2)
+    assert float(values['drive_frequency_Hz']) == pytest.approx(1.0, rel=1e-2)
+
+
+def test_diagnostics_warn_past_resonance(ros):
+    """Quasi-static model driven past its validity: k = 0.02 N*m/rad (f_n = 1.75 Hz) at f = 2 Hz
+    gives f/f_n = 1.14 > 0.5, and eq. (8) puts |phi| up to 0.70 rad, past the 0.35 rad limit."""
+    diagnostics = ros.collect(DiagnosticArray, 'fin/diagnostics')
+    ros.start('sim_node', params={'joint_stiffness': 0.02})
+    ros.start('controller_node', params={'frequency': 2.0})
+    ros.spin_until(lambda: len(diagnostics) >= 3, what='diagnostics')
+    status = diagnostics[-1].status[0]
+    values = dict((v.key, v.value) for v in status.values)
+    assert status.level == DiagnosticStatus.WARN
+    assert 'f/f_n' in status.message and '|phi|' in status.message
+    assert float(values['frequency_ratio']) == pytest.approx(2.0 / 1.75, rel=1e-2)
+    assert int(values['large_deflection_samples']) > 0
