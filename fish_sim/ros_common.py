@@ -1,6 +1,7 @@
 """What every node of the package shares: QoS, topic names, parameter descriptors, `main()`."""
 from __future__ import annotations
 
+import os
 import signal
 import sys
 from types import FrameType
@@ -9,6 +10,7 @@ from typing import Callable
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -23,6 +25,22 @@ WRENCH_TOPIC = 'fin/wrench'
 
 #: [s] how long the spin loop may block before it looks at the stop-signal flag again.
 SIGNAL_POLL_PERIOD = 0.1
+
+#: Executor of the nodes: `events` (rclpy.experimental.EventsExecutor: 3-4x the message rate and
+#: half the latency of the SingleThreadedExecutor on this stack, ENVIRONMENT.md and
+#: bench/bench_latency.py) or `single`. Its spin() hangs in the Jazzy wheels: run_node only ever
+#: calls spin_once(timeout).
+EXECUTOR_ENV = 'FISH_SIM_EXECUTOR'
+
+
+def make_executor():
+    """The executor named by $FISH_SIM_EXECUTOR (default events)."""
+    choice = os.environ.get(EXECUTOR_ENV, 'events')
+    if choice == 'single':
+        return SingleThreadedExecutor()
+    if choice != 'events':
+        raise StartupError(f'{EXECUTOR_ENV} must be events or single, got {choice!r}')
+    return EventsExecutor()
 
 
 def float_descriptor(description: str, low: float, high: float) -> ParameterDescriptor:
@@ -75,7 +93,7 @@ def run_node(node_factory: Callable[[], Node], args: list[str] | None = None) ->
     try:
         rclpy.init(args=args)
         node = node_factory()
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
         while stop.received is None and rclpy.ok():
             executor.spin_once(timeout_sec=SIGNAL_POLL_PERIOD)
