@@ -293,6 +293,9 @@ def test_controller_and_sim_on_sim_time(ros):
     ros.wait_for_publishers('fin/wrench')
     ros.wait_for_publishers('peduncle/command')
     ros.wait_for_node('/sim_node')
+    ros.spin_until(lambda: ros.node.count_subscribers('/peduncle/command') >= 2,
+                   what='the sim and the test subscribed to peduncle/command')
+    ros.spin_for(0.3)  # the controller -> sim match is not observable from here
     assert not commands  # no /clock yet: sim time stands still at 0, the timer does not fire
 
     step_ns = 10_000_000
@@ -301,12 +304,14 @@ def test_controller_and_sim_on_sim_time(ros):
         message = Clock(clock=stamp_of(t))
         clock.publish(message)
         deadline = time.monotonic() + 0.25
+        give_up = time.monotonic() + 10.0
         while not any(ns(m.header.stamp) == t for m in wrenches):
             ros.executor.spin_once(timeout_sec=0.01)
             if time.monotonic() > deadline:  # /clock is best effort: send the time again
                 clock.publish(message)
                 deadline = time.monotonic() + 0.25
                 assert controller.alive() and sim.alive()
+            assert time.monotonic() < give_up, f'no output for /clock = {t} ns'
     assert controller.stop(signal.SIGTERM) == 0
     ros.spin_for(0.2)
     assert sim.stop(signal.SIGINT) == 0
