@@ -74,6 +74,8 @@ def main() -> int:
         'echo (bare rclpy, EventsExecutor)': [sys.executable, str(ROOT / 'bench/echo_node.py'),
                                               '--events'],
         'sim_node': [str(bin_dir / 'sim_node')],
+        'sim_node, joint_model dynamic': [str(bin_dir / 'sim_node'), '--ros-args', '-p',
+                                          'joint_model:=dynamic'],
     }
     rclpy.init(domain_id=domain)
     node = rclpy.create_node('latency_probe')
@@ -109,9 +111,11 @@ def main() -> int:
     for name, values in results.items():
         print(f'| {name:<36} | {statistics.median(values) * 1e3:11.3f} | '
               f'{percentile(values, 0.9) * 1e3:8.3f} | {percentile(values, 0.99) * 1e3:8.3f} |')
-    floor = statistics.median(results['echo (bare rclpy, SingleThreaded)'])
-    ratio = statistics.median(results['sim_node']) / floor
-    print(f'sim_node median / bare echo (SingleThreaded) median = {ratio:.2f} (target <= 1.5)')
+    for baseline in ('echo (bare rclpy, SingleThreaded)', 'echo (bare rclpy, EventsExecutor)'):
+        floor = statistics.median(results[baseline])
+        for subject in ('sim_node', 'sim_node, joint_model dynamic'):
+            ratio = statistics.median(results[subject]) / floor
+            print(f'{subject} median / {baseline} median = {ratio:.2f} (target <= 1.5)')
     node.destroy_node()
     rclpy.shutdown()
     lock.close()

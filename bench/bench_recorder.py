@@ -75,11 +75,12 @@ def recorder_step(ros: RosHarness, work: Path, rate: float | None, seconds: floa
     return sent / elapsed, sent - received
 
 
-def pipeline(ros: RosHarness, work: Path, seconds: float, rate: float = 1000.0) -> dict:
+def pipeline(ros: RosHarness, work: Path, seconds: float, rate: float = 1000.0,
+             joint_model: str = 'quasi_static') -> dict:
     """controller_node at `rate` -> sim_node -> recorder; loss from cross-topic stamp sets."""
-    bag = work / 'pipeline'
+    bag = work / f'pipeline_{joint_model}'
     recorder = ros.start('fishsim', extra_args=['record', '-o', str(bag)])
-    sim = ros.start('sim_node')
+    sim = ros.start('sim_node', params={'joint_model': joint_model})
     ros.wait_for_node('/sim_node', timeout=30.0)
     ros.spin_until(lambda: ros.node.count_subscribers('/joint_states') >= 1
                    and ros.node.count_subscribers('/fin/wrench') >= 1, 30.0, 'recorder')
@@ -142,12 +143,14 @@ def main() -> None:
             sent_rate, lost = recorder_step(ros, work, rate, args.step)
             label = 'flat out' if rate is None else f'{rate:,.0f}'
             print(f'| {label} | {sent_rate:,.0f} | {lost} |', flush=True)
-        result = pipeline(ros, work, args.long)
-        print(f'\ncontroller (1 kHz) -> sim -> recorder, {args.long:.0f} s:')
-        print('| quantity | value |\n|---|---|')
-        for key, value in result.items():
-            print(f'| {key} | {value:,.1f} |' if isinstance(value, float) else
-                  f'| {key} | {value} |')
+        for joint_model in ('quasi_static', 'dynamic'):
+            result = pipeline(ros, work, args.long, joint_model=joint_model)
+            print(f'\ncontroller (1 kHz) -> sim_node (joint_model {joint_model}) -> recorder, '
+                  f'{args.long:.0f} s:')
+            print('| quantity | value |\n|---|---|')
+            for key, value in result.items():
+                print(f'| {key} | {value:,.1f} |' if isinstance(value, float) else
+                      f'| {key} | {value} |', flush=True)
     finally:
         ros.close()
 
