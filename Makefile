@@ -1,10 +1,9 @@
 # The two commands of the README: `make demo` and `make test`. Each creates .venv from PyPI
-# when it is missing (or when the requirements changed).
+# when it is missing (or when the requirements changed). `make demo` writes runs/demo_<date-time>/.
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.fish_sim-installed
-RUN_DIR ?= runs/demo
 
 .PHONY: venv demo test bench clean
 
@@ -12,13 +11,12 @@ venv: $(STAMP)
 
 $(STAMP): requirements.txt requirements-dev.txt setup.py setup.cfg package.xml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -r requirements-dev.txt
 	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $(STAMP)
 
 demo: venv
-	$(BIN)/fishsim demo --out $(RUN_DIR)
+	$(BIN)/fishsim demo
 
 test: venv
 	$(BIN)/python -m pytest
