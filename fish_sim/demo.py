@@ -37,6 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='f [Hz] (default 1)')
     parser.add_argument('--joint-stiffness', type=float, default=FIG6_SIM['joint_stiffness'],
                         help='k [N*m/rad] (default 0.1)')
+    parser.add_argument('--joint-model', choices=('quasi_static', 'dynamic'),
+                        default='quasi_static',
+                        help="sim_node's fin-joint model (default: %(default)s)")
     parser.add_argument('--rate', type=float, default=200.0, help='command rate [Hz]')
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
     parser.add_argument('--composed', action='store_true',
@@ -59,6 +62,8 @@ def run(args: argparse.Namespace) -> int:
     controller = dict(FIG6_CONTROLLER, amplitude=args.amplitude, frequency=args.frequency,
                       rate=args.rate)
     sim = dict(FIG6_SIM, joint_stiffness=args.joint_stiffness)
+    if args.joint_model != 'quasi_static':  # DESIGN.md's reference values are quasi-static
+        sim['joint_model'] = args.joint_model
     domain, lock = claim_domain()
     bag_path = run_dir / 'bag'
     # Eq. (1) starts at phase 0 on the first sample, where no earlier sample shows theta rising

@@ -395,7 +395,7 @@ def test_cycles_with_a_gap_are_left_out_of_the_summary():
     keep = np.abs(samples.t - 3.25) > 0.075
     recording = _recording(samples)
     for name in ('stamp_ns', 't', 'theta', 'theta_dot', 'phi', 'phi_dot', 'drive_torque',
-                 'joint_torque', 'thrust', 'resistance', 'power'):
+                 'joint_torque', 'thrust', 'resistance', 'power', 'dynamic', 'damper_power'):
         setattr(recording, name, getattr(recording, name)[keep])
     analysis = analyze_recording(recording)
     rows = analysis.cycles

@@ -6,7 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fish_sim.analysis.loader import Recording
+from fish_sim.analysis.loader import DYNAMIC, QUASI_STATIC, Recording
+from fish_sim.dynamics import QUASI_STATIC_FREQUENCY_RATIO, DynamicParameters, natural_frequency
 from fish_sim.errors import FishSimError
 from fish_sim.model import SMALL_DEFLECTION_LIMIT
 
@@ -15,8 +16,22 @@ from fish_sim.model import SMALL_DEFLECTION_LIMIT
 RAMPED_PARAMETERS = ('amplitude', 'frequency', 'neutral_angle')
 #: sim_node's model parameters: a change acts on the next sample.
 MODEL_PARAMETERS = ('joint_stiffness', 'peduncle_length', 'fin_length', 'fin_height', 'fin_mass',
-                    'water_density', 'drag_coefficient')
+                    'water_density', 'drag_coefficient', 'added_mass_coefficient',
+                    'joint_damping_ratio')
 PARAMETER_COLUMNS = tuple(f'param_{name}' for name in (*RAMPED_PARAMETERS, *MODEL_PARAMETERS))
+#: sim_node's string parameter that selects the fin-joint model; a change acts on the next
+#: sample (and restarts the joint ODE), so it makes a transition like a model parameter.
+JOINT_MODEL_PARAMETER = 'joint_model'
+
+#: Dynamic mode: successive steady cycles of one regime whose mean thrust, mean power (P_D) or
+#: max |phi| differ by more than this fraction (of the larger of the two) are not yet at
+#: periodic steady state (the fin's transient has not decayed). The quasi-static model has no
+#: memory: there, cycle-to-cycle differences of the Fig. 6 case are ~1e-5 (cycle boundaries
+#: interpolated between samples), which sets the floor; the node-vs-offline agreement of
+#: `fishsim sweep --joint-model dynamic` is 1e-2 (msg_docs/dynamics.md).
+DYNAMIC_STEADY_TOLERANCE = 1e-3
+#: The statistics compared for DYNAMIC_STEADY_TOLERANCE.
+STEADY_STATISTICS = ('mean_thrust_N', 'mean_power_W', 'max_abs_phi_rad')
 
 #: Default hysteresis of the turning-point detector, as a fraction of theta's overall half range.
 DEFAULT_HYSTERESIS = 0.25
@@ -30,7 +45,9 @@ GAP_FACTOR = 4.0
 COLUMNS = ('cycle', 't_start_s', 't_end_s', 'period_s', 'frequency_Hz', 'amplitude_rad',
            'neutral_angle_rad', 'mean_thrust_N', 'min_thrust_N', 'max_thrust_N',
            'max_resistance_N', 'mean_power_W', 'max_abs_phi_rad', 'samples', 'flagged_samples',
-           'max_gap_s', 'gap', 'transition', 'transition_reason', *PARAMETER_COLUMNS)
+           'max_gap_s', 'gap', 'transition', 'transition_reason', *PARAMETER_COLUMNS,
+           'joint_model', 'mean_damper_power_W', 'natural_frequency_Hz', 'frequency_ratio',
+           'past_resonance', 'relative_change')
 
 
 @dataclass
@@ -191,7 +208,7 @@ def _change_windows(recording: Recording, starts: np.ndarray, ends: np.ndarray):
     """[(name, t_from, t_to)] during which a parameter change acts on theta or on the model."""
     windows = []
     frequency_history = recording.parameters.get('frequency', [])
-    for name in (*RAMPED_PARAMETERS, *MODEL_PARAMETERS):
+    for name in (*RAMPED_PARAMETERS, *MODEL_PARAMETERS, JOINT_MODEL_PARAMETER):
         history = recording.parameters.get(name, [])
         for previous, change in zip([None, *history], history):
             if previous is None and change.declared:
@@ -241,7 +258,7 @@ def analyze_recording(recording: Recording, hysteresis: float | None = None,
                            'crossings of the midline)')
     starts, ends = crossings[:-1], crossings[1:]
     means = {name: interval_means(t, getattr(recording, name), starts, ends)
-             for name in ('thrust', 'power')}
+             for name in ('thrust', 'power', 'damper_power')}
     windows = _change_windows(recording, starts, ends)
     intervals = np.diff(t)
     gap_limit = GAP_FACTOR * float(np.median(intervals))
@@ -256,9 +273,8 @@ def analyze_recording(recording: Recording, hysteresis: float | None = None,
         amplitude = 0.5 * (high - low)
         period = end - start
         phi = recording.phi[inside]
-        reasons = [f'{name} {"?" if old is None else f"{old:g}"} -> {new:g} at '
-                   f't = {t_from:.3f} s' for name, t_from, t_to, old, new in windows
-                   if t_from < end and t_to >= start]
+        reasons = [f'{name} {_text(old)} -> {_text(new)} at t = {t_from:.3f} s'
+                   for name, t_from, t_to, old, new in windows if t_from < end and t_to >= start]
         cycle_t, cycle_theta = t[inside], theta[inside]
         if cycle_t.size >= 4 and amplitude > 0.0:
             residual = _sinusoid_residual(cycle_t, cycle_theta, period) / amplitude
@@ -293,9 +309,40 @@ def analyze_recording(recording: Recording, hysteresis: float | None = None,
         }
         for name in (*RAMPED_PARAMETERS, *MODEL_PARAMETERS):
             row[f'param_{name}'] = _value_at(recording.parameters.get(name, []), float(start))
+        model = _value_at(recording.parameters.get(JOINT_MODEL_PARAMETER, []), float(start))
+        row['joint_model'] = QUASI_STATIC if model is None else model
+        # P_c only exists in the dynamic model (eq. 8 has no damper): blank otherwise.
+        row['mean_damper_power_W'] = (float(means['damper_power'][number])
+                                      if row['joint_model'] == DYNAMIC else None)
+        row.update(_validity(row))
         rows.append(row)
+    for run in _runs(rows, steady, steady_tolerance):
+        for previous, row in zip(run, run[1:]):
+            row['relative_change'] = max(
+                abs(row[name] - previous[name]) / max(abs(row[name]), abs(previous[name]))
+                if row[name] != previous[name] else 0.0 for name in STEADY_STATISTICS)
     summary = _summary(recording, rows, steady, hysteresis, steady_tolerance)
     return Analysis(cycles=rows, summary=summary, steady=steady)
+
+
+def _text(value) -> str:
+    if value is None:
+        return '?'
+    return value if isinstance(value, str) else f'{value:g}'
+
+
+def _validity(row: dict) -> dict:
+    """The fin's natural frequency with the cycle's sim_node parameters (sim_node's defaults
+    where the bag has none) and whether the quasi-static model is used past its validity."""
+    values = DynamicParameters().as_dict()
+    values.update({name: row[f'param_{name}'] for name in MODEL_PARAMETERS
+                   if row[f'param_{name}'] is not None})
+    f_n = float(natural_frequency(values))  # sqrt(k/J)/(2*pi) [Hz], msg_docs/dynamics.md
+    ratio = row['frequency_Hz'] / f_n
+    return {'natural_frequency_Hz': f_n, 'frequency_ratio': ratio,
+            'past_resonance': int(row['joint_model'] == QUASI_STATIC
+                                  and ratio > QUASI_STATIC_FREQUENCY_RATIO),
+            'relative_change': None}
 
 
 def _aggregate(rows: list[dict]) -> dict:
@@ -306,6 +353,20 @@ def _aggregate(rows: list[dict]) -> dict:
     def weighted(name: str) -> float:
         return float(np.dot(weights, [row[name] for row in rows]))
 
+    dynamic = [row for row in rows if row['joint_model'] == DYNAMIC]
+    damper = (float(np.dot([row['period_s'] for row in dynamic],
+                           [row['mean_damper_power_W'] for row in dynamic])
+                    / sum(row['period_s'] for row in dynamic)) if dynamic else None)
+    models = sorted({row['joint_model'] for row in rows})
+    natural = {row['natural_frequency_Hz'] for row in rows}
+    f_n = natural.pop() if len(natural) == 1 else None  # several: see the segments
+    changes = [row['relative_change'] for row in dynamic if row['relative_change'] is not None]
+    if not dynamic:
+        not_steady = False  # the quasi-static model has no memory, hence no transient
+    elif not changes:
+        not_steady = None  # one cycle per regime: cannot tell
+    else:
+        not_steady = max(changes) > DYNAMIC_STEADY_TOLERANCE
     return {
         'mean_thrust_N': weighted('mean_thrust_N'),
         'min_thrust_N': min(row['min_thrust_N'] for row in rows),
@@ -318,11 +379,18 @@ def _aggregate(rows: list[dict]) -> dict:
         'frequency_Hz': float(1.0 / periods.mean()),
         'amplitude_rad': float(np.mean([row['amplitude_rad'] for row in rows])),
         'neutral_angle_rad': float(np.mean([row['neutral_angle_rad'] for row in rows])),
+        'mean_damper_power_W': damper,
+        'joint_model': models[0] if len(models) == 1 else 'mixed',
+        'natural_frequency_Hz': f_n,
+        'frequency_ratio': float(1.0 / periods.mean()) / f_n if f_n else None,
+        'past_resonance': any(row['past_resonance'] for row in rows),
+        'large_deflection': any(row['flagged_samples'] for row in rows),
+        'not_steady': not_steady,
     }
 
 
-def _segments(rows: list[dict], steady: np.ndarray, tolerance: float) -> list[dict]:
-    """Runs of steady cycles with the same parameters, frequency and amplitude.
+def _runs(rows: list[dict], steady: np.ndarray, tolerance: float) -> list[list[dict]]:
+    """Runs of steady cycles with the same parameters, joint model, frequency and amplitude.
 
     A transition ends a run; a cycle with a gap is left out of it but does not end it.
     """
@@ -334,7 +402,7 @@ def _segments(rows: list[dict], steady: np.ndarray, tolerance: float) -> list[di
         if not is_steady:
             continue
         same = previous is not None and all(
-            row[name] == previous[name] for name in PARAMETER_COLUMNS) and all(
+            row[name] == previous[name] for name in (*PARAMETER_COLUMNS, 'joint_model')) and all(
             abs(row[name] - previous[name]) <= tolerance * abs(previous[name])
             for name in ('period_s', 'amplitude_rad'))
         if same:
@@ -342,8 +410,13 @@ def _segments(rows: list[dict], steady: np.ndarray, tolerance: float) -> list[di
         else:
             segments.append([row])
         previous = row
+    return segments
+
+
+def _segments(rows: list[dict], steady: np.ndarray, tolerance: float) -> list[dict]:
+    """Summary entries of the runs of `_runs`."""
     result = []
-    for cycles in segments:
+    for cycles in _runs(rows, steady, tolerance):
         entry = {'first_cycle': cycles[0]['cycle'], 'last_cycle': cycles[-1]['cycle'],
                  'cycles': len(cycles), 't_start_s': cycles[0]['t_start_s'],
                  't_end_s': cycles[-1]['t_end_s'], **_aggregate(cycles)}
@@ -378,6 +451,8 @@ def _summary(recording: Recording, rows: list[dict], steady: np.ndarray, hystere
         'hysteresis_rad': hysteresis,
         'gap_limit_s': GAP_FACTOR * float(np.median(np.diff(recording.t))),
         'steady_tolerance': tolerance,
+        'quasi_static_frequency_ratio': QUASI_STATIC_FREQUENCY_RATIO,
+        'dynamic_steady_tolerance': DYNAMIC_STEADY_TOLERANCE,
         'parameters': {
             name: {'node': history[-1].node,
                    'values': list(dict.fromkeys(change.value for change in history)),

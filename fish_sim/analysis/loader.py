@@ -22,9 +22,14 @@ PARAMETER_EVENTS_SUFFIX = 'parameter_events'
 DEFAULT_PEDUNCLE_JOINT = 'peduncle_joint'
 DEFAULT_FIN_JOINT = 'caudal_fin_joint'
 
-#: rcl_interfaces/msg/ParameterType values that carry a number.
+#: rcl_interfaces/msg/ParameterType values that carry a number or a string.
 _INTEGER_TYPE = 2
 _DOUBLE_TYPE = 3
+_STRING_TYPE = 4
+
+#: sim_node's fin-joint models (fish_sim/sim_node.py JOINT_MODELS); quasi_static when no
+#: /parameter_events says otherwise (sim_node's default).
+QUASI_STATIC, DYNAMIC = 'quasi_static', 'dynamic'
 
 #: CDR encapsulation header of little-endian plain CDR (the only one the fast path decodes).
 _CDR_LE = b'\x00\x01'
@@ -35,7 +40,7 @@ class ParameterChange:
     """One value of a parameter, from /parameter_events."""
 
     t: float  # [s] on the recording's time axis (t = 0 at the first joint_states sample)
-    value: float
+    value: float | str  # a number (double or integer parameter) or a string
     node: str  # fully qualified node name from the event, e.g. '/sim_node'
     declared: bool  # from new_parameters (the value at declaration), else changed_parameters
 
@@ -60,14 +65,24 @@ class Recording:
     joint_torque: np.ndarray  # T_k [N*m]
     thrust: np.ndarray  # F_T = force.x [N], + forward
     resistance: np.ndarray  # F_D = -force.y [N], along e_theta
-    power: np.ndarray  # P_D = -torque.z*theta_dot [W], >= 0
-    #: parameter name -> its values over time (sorted by t); only numeric parameters.
+    power: np.ndarray  # P_D [W] >= 0 with the velocity of the model in force (see dynamic)
+    #: parameter name -> its values over time (sorted by t); numeric and string parameters.
     parameters: dict[str, list[ParameterChange]] = field(default_factory=dict)
+    #: per sample: True where sim_node's joint_model was dynamic (None: all quasi_static)
+    dynamic: np.ndarray | None = None
+    #: P_c = c_j*phi_dot^2 [W] >= 0, the joint damper's power; 0 for quasi_static samples
+    damper_power: np.ndarray | None = None
     joint_states_topic: str = ''
     wrench_topic: str = ''
     unmatched_joint_states: int = 0  # joint_states without a wrench of the same stamp
     unmatched_wrenches: int = 0
     skipped_joint_states: int = 0  # messages without the peduncle/fin joint or their values
+
+    def __post_init__(self) -> None:
+        if self.dynamic is None:
+            self.dynamic = np.zeros(self.t.shape, dtype=bool)
+        if self.damper_power is None:
+            self.damper_power = np.zeros(self.t.shape)
 
     @property
     def alpha(self) -> np.ndarray:
@@ -399,7 +414,8 @@ def decode_joint_states(raws: list[bytes], peduncle_joint: str, fin_joint: str,
 
 
 def decode_parameter_events(raws: list[tuple[int, bytes]], typestore=None):
-    """[(stamp or bag time [ns], stamped?, node, name, value, declared?)] of numeric parameters."""
+    """[(stamp or bag time [ns], stamped?, node, name, value, declared?)] of numeric and string
+    parameters (value a float or a str)."""
     typestore = typestore or _typestore()
     changes = []
     for bag_time, raw in raws:
@@ -412,6 +428,8 @@ def decode_parameter_events(raws: list[tuple[int, bytes]], typestore=None):
                 number = float(value.double_value)
             elif value.type == _INTEGER_TYPE:
                 number = float(value.integer_value)
+            elif value.type == _STRING_TYPE:
+                number = str(value.string_value)
             else:
                 continue
             changes.append((stamp if stamp else bag_time, stamp != 0, event.node,
@@ -502,20 +520,66 @@ def load_recording(path: str | Path, joint_states_topic: str | None = None,
     theta, phi, theta_dot, phi_dot, drive_torque, joint_torque = joints.T
     thrust = wrench[:, 0]  # force.x = F_T [N], + forward (DESIGN.md section 2)
     resistance = -wrench[:, 1]  # force.y = -F_D  =>  F_D [N] along e_theta
-    power = -wrench[:, 5] * theta_dot  # torque.z = r*F_D: P_D = -F_D*v = -torque.z*theta_dot [W]
     parameters = _parameter_timeline(
         decode_parameter_events([item for conn in event_conns
                                  for item in by_topic.get(conn.topic, [])], typestore),
         t0, clock_offset)
+    t = (stamps - t0) * 1e-9
+    dynamic, power, damper_power = model_power(t, parameters, theta_dot, phi_dot, wrench[:, 1],
+                                               wrench[:, 5])
     return Recording(
-        path=path, t0_ns=t0, stamp_ns=stamps, t=(stamps - t0) * 1e-9,
+        path=path, t0_ns=t0, stamp_ns=stamps, t=t,
         theta=theta.copy(), theta_dot=theta_dot.copy(), phi=phi.copy(), phi_dot=phi_dot.copy(),
         drive_torque=drive_torque.copy(), joint_torque=joint_torque.copy(),
         thrust=thrust.copy(), resistance=resistance, power=power, parameters=parameters,
+        dynamic=dynamic, damper_power=damper_power,
         joint_states_topic=joint_topic, wrench_topic=wrench_topic_name,
         unmatched_joint_states=int(joint_stamps.size - stamps.size),
         unmatched_wrenches=int(wrench_stamps.size - stamps.size),
         skipped_joint_states=int((~usable).sum()))
+
+
+def values_at(history: list[ParameterChange], t: np.ndarray, default):
+    """Per sample, the value in force at t (the last change at or before it; sim_node applies
+    a change from the next command on), `default` before the first change."""
+    values = [default, *(change.value for change in history)]
+    index = np.searchsorted([change.t for change in history], t, side='right')
+    return np.asarray(values, dtype=object if isinstance(default, str) else float)[index]
+
+
+def model_power(t: np.ndarray, parameters: dict[str, list[ParameterChange]],
+                theta_dot: np.ndarray, phi_dot: np.ndarray, force_y: np.ndarray,
+                torque_z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(dynamic?, P_D [W], P_c [W]) per sample, with the joint model and parameters in force.
+
+    quasi_static (eq. 6, DESIGN.md section 2): v = r*theta_dot, torque.z = r*F_D, so
+        P_D = -F_D*v = -torque.z*theta_dot.
+    dynamic (msg_docs/dynamics.md): the drag uses v_rel = r*theta_dot + (b/2)*phi_dot, so
+        P_D = -F_D*v_rel = force.y*(r*theta_dot + (b/2)*phi_dot), and the joint damper takes
+        P_c = c_j*phi_dot^2, c_j = 2*zeta*sqrt(k*J), J = m*b^2/3 + C_a*(pi/4)*rho*h^2*b^3/3.
+    Parameters absent from the bag take sim_node's defaults (FinParameters, DynamicParameters).
+    """
+    from fish_sim.dynamics import DynamicParameters
+
+    defaults = DynamicParameters().as_dict()
+    models = values_at(parameters.get('joint_model', []), t, QUASI_STATIC)
+    dynamic = models == DYNAMIC
+    power = -torque_z * theta_dot  # quasi-static P_D [W], eq. (6)
+    damper_power = np.zeros(t.shape)
+    if dynamic.any():
+        value = {name: values_at([c for c in parameters.get(name, [])
+                                  if not isinstance(c.value, str)], t[dynamic], default)
+                 for name, default in defaults.items()}
+        r = value['peduncle_length'] + 0.5 * value['fin_length']  # [m]
+        v_rel = r * theta_dot[dynamic] + 0.5 * value['fin_length'] * phi_dot[dynamic]  # [m/s]
+        power[dynamic] = force_y[dynamic] * v_rel  # force.y = -F_D: P_D = -F_D*v_rel [W]
+        b = value['fin_length']
+        inertia = (value['fin_mass'] * b * b / 3.0 + value['added_mass_coefficient'] * 0.25
+                   * math.pi * value['water_density'] * value['fin_height'] ** 2 * b ** 3 / 3.0)
+        damping = 2.0 * value['joint_damping_ratio'] * np.sqrt(
+            value['joint_stiffness'] * inertia)  # c_j [N*m*s/rad]
+        damper_power[dynamic] = damping * phi_dot[dynamic] ** 2  # P_c [W]
+    return dynamic, power, damper_power
 
 
 def _parameter_timeline(changes, t0_ns: int, clock_offset_ns: int):
@@ -523,7 +587,7 @@ def _parameter_timeline(changes, t0_ns: int, clock_offset_ns: int):
     for time_ns, stamped, node, name, value, declared in sorted(changes, key=lambda c: c[0]):
         if not stamped:
             time_ns += clock_offset_ns
-        if not math.isfinite(value):
+        if isinstance(value, float) and not math.isfinite(value):
             continue
         history = timeline.setdefault(name, [])
         if history and history[-1].value == value:
