@@ -107,8 +107,11 @@ def test_sim_follows_controller_and_parameter_changes(ros):
     assert ros.get_parameters('/controller_node', ['frequency', 'joint_name']) == {
         'frequency': 2.0, 'joint_name': 'peduncle_joint'}
 
-    # New stiffness: commands stamped before the request use k = 0.1, after the reply k = 0.5.
-    k_requested = time.time_ns()
+    # New stiffness: commands answered before the request used k = 0.1 (a command stamped
+    # before the request may still wait in the sim's queue: either k is right for it); commands
+    # stamped after the reply use k = 0.5.
+    ros.spin_until(lambda: len(wrenches) > 0, what='a wrench before the k change')
+    k_requested = max(ns(w.header.stamp) for w in wrenches)
     assert ros.set_parameters('/sim_node', {'joint_stiffness': 0.5})[0].successful
     k_applied = time.time_ns()
     count = len(wrenches)
@@ -151,7 +154,7 @@ def test_sim_follows_controller_and_parameter_changes(ros):
     old, new = 0, 0
     for t, message in sent.items():
         theta, theta_dot, theta_ddot = point_of(message)
-        if t < k_requested:
+        if t <= k_requested:
             params, old = FinParameters(), old + 1
         elif t > k_applied:
             params, new = stiff, new + 1
