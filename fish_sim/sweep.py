@@ -684,6 +684,9 @@ def plot_models(results: list[dict], grid: dict, out: Path) -> list[Path]:
                     panel.set_xlabel('drive frequency / natural frequency $f/f_n$ [-]')
                 else:
                     _mark_stiffness_limits(panel, grid, other)
+                    stiffness = grid['joint_stiffness']
+                    if max(stiffness) > 20.0 * min(stiffness):  # decades of k: log scale
+                        panel.set_xscale('log')
                     panel.set_xlabel('joint stiffness k [N·m/rad]')
                 panel.set_ylabel(label)
                 panel.set_title(f'A = {amplitude:.3f} rad ({math.degrees(amplitude):.0f}°)',

@@ -148,9 +148,11 @@ def wrench_cdr(ns: int, samples: Samples, i: int, frame_id: str = 'base_link') -
     return TYPESTORE.serialize_cdr(message, WRENCH)
 
 
-def _parameter(name: str, value: float):
+def _parameter(name: str, value: float | str):
+    text = isinstance(value, str)  # rcl_interfaces/msg/ParameterType: 4 string, 3 double
     parameter_value = _types('rcl_interfaces/msg/ParameterValue')(
-        type=3, bool_value=False, integer_value=0, double_value=float(value), string_value='',
+        type=4 if text else 3, bool_value=False, integer_value=0,
+        double_value=0.0 if text else float(value), string_value=value if text else '',
         byte_array_value=np.array([], dtype=np.uint8), bool_array_value=np.array([], dtype=bool),
         integer_array_value=np.array([], dtype=np.int64), double_array_value=np.array([]),
         string_array_value=[])

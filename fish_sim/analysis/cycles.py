@@ -25,10 +25,10 @@ JOINT_MODEL_PARAMETER = 'joint_model'
 
 #: Dynamic mode: successive steady cycles of one regime whose mean thrust, mean power (P_D) or
 #: max |phi| differ by more than this fraction (of the larger of the two) are not yet at
-#: periodic steady state (the fin's transient has not decayed). The quasi-static model has no
-#: memory: there, cycle-to-cycle differences of the Fig. 6 case are ~1e-5 (cycle boundaries
-#: interpolated between samples), which sets the floor; the node-vs-offline agreement of
-#: `fishsim sweep --joint-model dynamic` is 1e-2 (msg_docs/dynamics.md).
+#: periodic steady state (the fin's transient has not decayed). Measured on lockstep runs of
+#: the real nodes (Fig. 6 case): quasi-static cycles differ by ~2e-15, dynamic ones by 2e-3,
+#: 3e-5, 2e-7, 5e-9 in the 2nd to 5th cycle after the ODE's start. 1e-3 is well below the
+#: node-vs-offline agreement asked of `fishsim sweep` (1e-2, msg_docs/dynamics.md).
 DYNAMIC_STEADY_TOLERANCE = 1e-3
 #: The statistics compared for DYNAMIC_STEADY_TOLERANCE.
 STEADY_STATISTICS = ('mean_thrust_N', 'mean_power_W', 'max_abs_phi_rad')
