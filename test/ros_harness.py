@@ -5,14 +5,11 @@ uses LOCALHOST discovery, and owns an rclpy context on that domain for the test'
 """
 from __future__ import annotations
 
-import fcntl
 import os
-import random
 import shutil
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -22,26 +19,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 
+from fish_sim.domains import claim_domain
 from fish_sim.ros_common import DATA_QOS
-
-LOCK_DIR = Path(tempfile.gettempdir()) / 'fish_sim_domains'
-# Fast DDS derives ports from the domain id; 1..200 keeps every port below 65535.
-DOMAIN_IDS = range(1, 201)
-
-
-def claim_domain() -> tuple[int, object]:
-    """A domain id no other live process on this machine holds, and the lock that holds it."""
-    LOCK_DIR.mkdir(exist_ok=True)
-    for domain in random.sample(list(DOMAIN_IDS), len(DOMAIN_IDS)):
-        handle = open(LOCK_DIR / f'{domain}.lock', 'w')
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            handle.close()
-            continue
-        return domain, handle
-    raise RuntimeError('no free ROS domain id')
-
 
 def executable(name: str) -> str:
     """An installed console script: beside this Python first (the venv), then PATH."""
