@@ -69,8 +69,10 @@ def run(args: argparse.Namespace) -> int:
     # Eq. (1) starts at phase 0 on the first sample, where no earlier sample shows theta rising
     # through its midline: one more cycle and two periods put `cycles` complete ones on record.
     seconds = (args.cycles + 1) / args.frequency + 2.0 / args.rate
+    # Composed nodes log to this terminal: warnings only, the table is the output.
     with lock, LockstepSession(controller, sim, composed=args.composed, domain_id=domain,
-                               log_dir=run_dir) as session:
+                               log_dir=run_dir,
+                               log_level='warn' if args.composed else 'info') as session:
         session.wait_until_connected()
         with BagWriter(bag_path, storage=args.storage) as writer:
             for topic, msgtype in session.recorder.resolved_topics().items():

@@ -65,6 +65,7 @@ class LockstepSession:
         self._processes: list[subprocess.Popen] = []
         self._logs = []
         self._nodes = {}
+        self._clients: dict[str, AsyncParameterClient] = {}
         # The default context: one session per process (sweep workers are processes).
         node_args = {
             node_name: [arg for key, value in params.items()
@@ -141,25 +142,34 @@ class LockstepSession:
         return steps
 
     def set_parameters(self, node_name: str, values: dict) -> None:
-        """A real parameter set (same callbacks, same /parameter_events) on one of the nodes."""
+        """A real parameter set, atomically as `ros2 param load` does (same callbacks, one
+        /parameter_events message) on one of the nodes."""
         parameters = [Parameter(key, value=value) for key, value in values.items()]
         if self.composed:
-            results = self._nodes[node_name].set_parameters(parameters)
+            result = self._nodes[node_name].set_parameters_atomically(parameters)
         else:
-            client = AsyncParameterClient(self.recorder, node_name)
-            future = client.set_parameters(parameters)
+            client = self._clients.get(node_name)
+            if client is None:
+                client = self._clients[node_name] = AsyncParameterClient(self.recorder, node_name)
             deadline = time.monotonic() + 10.0
+            # A request sent before the service is matched would be lost.
+            while not client.services_are_ready():
+                self._wait(deadline, f'{node_name} offers no parameter services')
+            future = client.set_parameters_atomically(parameters)
             while not future.done():
-                if time.monotonic() > deadline:
-                    raise FishSimError(f'{node_name} did not answer set_parameters')
-                self.executor.spin_once(timeout_sec=0.05)
-            results = future.result().results
-        for parameter, result in zip(parameters, results):
-            if not result.successful:
-                raise FishSimError(f'{node_name} rejected {parameter.name}: {result.reason}')
-        # Let the parameter events reach the recorder before the next period.
+                self._wait(deadline, f'{node_name} did not answer set_parameters')
+            result = future.result().result
+        if not result.successful:
+            raise FishSimError(f'{node_name} rejected {", ".join(values)}: {result.reason}')
+        # Let the parameter event reach the recorder before the next period.
         for _ in range(3):
             self.executor.spin_once(timeout_sec=0.0)
+
+    def _wait(self, deadline: float, message: str) -> None:
+        if time.monotonic() > deadline:
+            raise FishSimError(message)
+        self._check_processes()
+        self.executor.spin_once(timeout_sec=0.05)
 
     def announce_parameters(self) -> None:
         """Set the run's parameters again once connected, so that /parameter_events in the bag

@@ -217,12 +217,11 @@ class SimNode(Node):
         if self._joint_model != old_model:
             self._previous = None
         changed = ', '.join(f'{p.name}={p.value}' for p in parameters)
-        self.get_logger().info(f'parameters set: {changed}')
-        self._log_natural_frequency()
+        self._log_natural_frequency(f'parameters set: {changed}; ')
 
-    def _log_natural_frequency(self) -> None:
+    def _log_natural_frequency(self, prefix: str = '') -> None:
         self.get_logger().info(
-            f'fin joint: f_n = {natural_frequency(self._dynamic):.3f} Hz in water '
+            f'{prefix}fin joint: f_n = {natural_frequency(self._dynamic):.3f} Hz in water '
             f'(k = {self._fin.joint_stiffness} N*m/rad); quasi-static model trusted below '
             f'f/f_n = {QUASI_STATIC_FREQUENCY_RATIO}; joint_model = {self._joint_model}')
 
