@@ -23,13 +23,14 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- rosbags (bag I/O) has no rosdep key: it installs from PyPI, see requirements.txt. -->
+  <!-- Pip-only runtime dependencies (no rosdep key): rosbags (bag I/O) and mcap (recovery of a
+       killed recorder's MCAP file) install from PyPI, see requirements.txt. -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>ament_flake8</test_depend>
-  <test_depend>ament_pep257</test_depend>
+  <test_depend>ament_index_python</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

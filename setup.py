@@ -15,7 +15,7 @@ setup(
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
         ('share/' + package_name + '/msg_docs', glob('msg_docs/*.md')),
     ],
-    install_requires=['setuptools', 'numpy', 'rosbags', 'matplotlib', 'PyYAML'],
+    install_requires=['setuptools', 'numpy', 'rosbags', 'mcap', 'matplotlib', 'PyYAML'],
     zip_safe=True,
     maintainer='fish_sim developers',
     maintainer_email='fish-sim@example.org',

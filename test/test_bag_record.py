@@ -7,6 +7,7 @@ import re
 import signal
 import sqlite3
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -288,6 +289,10 @@ def test_storages_compression_all_and_sigterm(ros, tmp_path):
             f'seq {i}' for i in range(count)], name
 
 
+#: Messages on disk before the kill: enough that "nothing older than 1 s lost" says something.
+KILL_PRECONDITION = 300
+
+
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
 def test_sigkill_loses_at_most_the_last_second(ros, tmp_path, storage):
     """kill -9 mid-stream: after --recover, every message published more than 1 s before the
@@ -299,11 +304,17 @@ def test_sigkill_loses_at_most_the_last_second(ros, tmp_path, storage):
     published_at = []
     start = time.monotonic()
     i = 0
-    while time.monotonic() - start < 3.0:
+    # Publish until more than KILL_PRECONDITION messages are on disk, then 1.5 s more: every
+    # one of them then counts as "older" below however slow the machine is.
+    on_disk_at = None
+    while on_disk_at is None or time.monotonic() < on_disk_at + 1.5:
         publisher.publish(command(i))
         published_at.append(time.monotonic())
         i += 1
         ros.executor.spin_once(timeout_sec=0.0)
+        if on_disk_at is None and i % 40 == 0 and live_count(bag) > KILL_PRECONDITION:
+            on_disk_at = time.monotonic()
+        assert time.monotonic() - start < 60.0, f'{live_count(bag)} of {i} messages on disk'
         time.sleep(max(0.0, start + i / 200.0 - time.monotonic()))
     killed_at = time.monotonic()
     assert recorder.stop(signal.SIGKILL) == -signal.SIGKILL
@@ -313,13 +324,36 @@ def test_sigkill_loses_at_most_the_last_second(ros, tmp_path, storage):
     assert result.returncode == 0, result.stderr
     recovered = [int(m.header.frame_id.split()[1]) for _, m in read_bag(bag)['/peduncle/command']]
     older = [seq for seq, t in enumerate(published_at) if t < killed_at - 1.0]
-    assert len(older) > 300
+    assert len(older) > KILL_PRECONDITION
     assert recovered == list(range(len(recovered)))  # a prefix of the stream, no gap
     assert len(recovered) >= len(older)
     # A complete bag is not "recovered" twice.
     again = fishsim(ros, 'record', '--recover', str(bag))
     assert again.returncode == 2
     assert len(again.stderr.strip().splitlines()) == 1 and 'complete' in again.stderr
+
+
+#: Runs `fishsim ARGV` in a Python where `import mcap` fails, as on an install without it.
+WITHOUT_MCAP = ('import sys; sys.modules["mcap"] = None; from fish_sim import cli; '
+                'cli.main(sys.argv[1:])')
+
+
+def test_commands_run_without_mcap(tmp_path):
+    """Only `record --recover` of an MCAP bag needs the mcap package; without it, that is a
+    one-line error and every other command still starts."""
+    python = sys.executable
+    bag = tmp_path / 'killed'
+    bag.mkdir()
+    (bag / 'killed_0.mcap').write_bytes(b'\x89MCAP0\r\n')
+    recover = subprocess.run([python, '-c', WITHOUT_MCAP, 'record', '--recover', str(bag)],
+                             text=True, capture_output=True, timeout=60)
+    assert recover.returncode == 2, recover.stderr
+    assert len(recover.stderr.strip().splitlines()) == 1 and 'mcap' in recover.stderr
+    assert sorted(p.name for p in bag.iterdir()) == ['killed_0.mcap']  # nothing lost
+    analyze = subprocess.run([python, '-c', WITHOUT_MCAP, 'analyze', str(tmp_path / 'none')],
+                             text=True, capture_output=True, timeout=60)
+    assert analyze.returncode == 2, analyze.stderr
+    assert len(analyze.stderr.strip().splitlines()) == 1 and 'analyze' in analyze.stderr
 
 
 def test_existing_output_refused_and_default_name(ros, tmp_path):

@@ -10,6 +10,7 @@ import numpy as np
 import yaml
 
 from fish_sim.analysis import mcap_scan
+from fish_sim.bag.compression import zstd_decompress
 from fish_sim.errors import FishSimError
 
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
@@ -181,7 +182,7 @@ def _read_storage_files(path: Path, topics: set[str], compression_mode: str | No
                 wanted = [c for c in reader.connections if c.topic in topics]
                 for connection, timestamp, raw in reader.messages(connections=wanted):
                     if compression_mode == 'message':
-                        raw = _zstd_decompress(raw)
+                        raw = zstd_decompress(raw)
                     by_topic[connection.topic].append((timestamp, bytes(raw)))
         except Exception as error:  # noqa: BLE001
             raise FishSimError(f'cannot read {storage}: {_one_line(error)}') from None
@@ -213,14 +214,6 @@ def _read_mcap_fast(target: Path, topics: set[str], reader):
     except (mcap_scan.ScanError, OSError):
         return None  # rosbags reads it, or says what is wrong with it
     return by_topic
-
-
-def _zstd_decompress(data: bytes) -> bytes:
-    try:
-        from compression import zstd
-    except ImportError:
-        from backports import zstd
-    return zstd.decompress(data)
 
 
 # --- fast CDR decoding --------------------------------------------------------------------------

@@ -10,6 +10,8 @@ from __future__ import annotations
 import struct
 from pathlib import Path
 
+from fish_sim.bag.compression import zstd_decompress
+
 MAGIC = b'\x89MCAP0\r\n'
 _RECORD = struct.Struct('<BQ')  # opcode, content length
 _MESSAGE = struct.Struct('<HIQQ')  # channel_id, sequence, log_time, publish_time
@@ -40,11 +42,7 @@ def _decompress(compression: str, data: bytes) -> bytes:
     if compression == '':
         return data
     if compression == 'zstd':
-        try:
-            from compression import zstd
-        except ImportError:
-            from backports import zstd
-        return zstd.decompress(data)
+        return zstd_decompress(data)
     if compression == 'lz4':
         from lz4.frame import decompress
         return decompress(data)

@@ -3,25 +3,15 @@ from __future__ import annotations
 
 import shutil
 import sqlite3
-import sys
 from pathlib import Path
 from typing import Iterator, NamedTuple
 
-from mcap.reader import NonSeekingReader
 from rosbags.rosbag2 import Reader
 from rosbags.rosbag2.metadata import parse_qos
 
+from fish_sim.bag.compression import plain
 from fish_sim.bag.writer import BagWriter
 from fish_sim.errors import FishSimError
-
-if sys.version_info >= (3, 14):
-    from compression import zstd
-else:
-    from backports import zstd
-
-#: Every zstd frame starts with these bytes; a CDR message starts with its encapsulation
-#: header (00 00/01 ...), so a message stored with compression mode `message` is recognisable.
-ZSTD_MAGIC = b'\x28\xb5\x2f\xfd'
 
 
 class RecoveredTopic(NamedTuple):
@@ -31,12 +21,15 @@ class RecoveredTopic(NamedTuple):
     offered_qos: list
 
 
-def _plain(data: bytes) -> bytes:
-    return zstd.decompress(data) if data[:4] == ZSTD_MAGIC else data
-
-
 def mcap_messages(path: Path, topics: dict[str, RecoveredTopic]) -> Iterator[tuple]:
     """(topic, log time, data) of every complete chunk; the torn tail is where reading stops."""
+    # Imported here: only recovery needs the mcap package, every other command runs without it.
+    try:
+        from mcap.reader import NonSeekingReader
+    except ImportError:
+        raise FishSimError('recovering an MCAP bag needs the mcap package: '
+                           'pip install -r requirements.txt') from None
+
     with path.open('rb') as stream:
         messages = NonSeekingReader(stream).iter_messages(log_time_order=False)
         while True:
@@ -51,7 +44,7 @@ def mcap_messages(path: Path, topics: dict[str, RecoveredTopic]) -> Iterator[tup
                 topics[channel.topic] = RecoveredTopic(
                     schema.name, schema.data.decode() if schema.encoding == 'ros2msg' else None,
                     None, parse_qos(qos_text) if qos_text else [])
-            yield channel.topic, message.log_time, _plain(message.data)
+            yield channel.topic, message.log_time, plain(message.data)
 
 
 def sqlite_messages(path: Path, topics: dict[str, RecoveredTopic]) -> Iterator[tuple]:
@@ -70,7 +63,7 @@ def sqlite_messages(path: Path, topics: dict[str, RecoveredTopic]) -> Iterator[t
             names[topic_id] = name
         for topic_id, timestamp, data in connection.execute(
                 'SELECT topic_id, timestamp, data FROM messages ORDER BY id'):
-            yield names[topic_id], timestamp, _plain(bytes(data))
+            yield names[topic_id], timestamp, plain(bytes(data))
     except sqlite3.DatabaseError as error:
         raise FishSimError(f'cannot read {path}: {error}') from None
     finally:
