@@ -10,6 +10,7 @@ from typing import Callable
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -61,11 +62,13 @@ class StartupError(ValueError):
 class StopSignals:
     """Records SIGINT/SIGTERM instead of raising, so no exception can interrupt rclpy mid-call.
 
-    Installed before `rclpy.init()`: rclpy's own handlers then chain to these (after shutting the
-    context down). Python's default SIGINT handler raises KeyboardInterrupt wherever the main
-    thread is; inside a pybind11 argument conversion that surfaces as a RuntimeError
-    ("Unable to convert call argument") while the context is still up, which no `rclpy.ok()`
-    check can tell from a real failure.
+    rclpy's own handlers are not installed (SignalHandlerOptions.NO): they would shut the context
+    down under a running callback, which then logs a FATAL "publisher's context is invalid" with
+    a stack dump before the node stops. Python's default SIGINT handler raises KeyboardInterrupt
+    wherever the main thread is; inside a pybind11 argument conversion that surfaces as a
+    RuntimeError ("Unable to convert call argument"). Here a signal only sets a flag; the spin
+    loop sees it within SIGNAL_POLL_PERIOD and the node is destroyed and the context shut down
+    in order.
     """
 
     def __init__(self) -> None:
@@ -77,23 +80,42 @@ class StopSignals:
         self.received = signum
 
 
+def missing_params_files(args: list[str]) -> list[str]:
+    """`--params-file PATH` arguments (after --ros-args) whose file does not exist."""
+    missing = []
+    in_ros_args = False
+    for index, arg in enumerate(args):
+        if arg == '--ros-args':
+            in_ros_args = True
+        elif arg == '--':
+            in_ros_args = False
+        elif in_ros_args and arg == '--params-file' and index + 1 < len(args):
+            path = args[index + 1]
+            if not os.path.isfile(path):
+                missing.append(path)
+    return missing
+
+
 def run_node(node_factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """The Jazzy `main()` body, made to exit 0 on every SIGINT/SIGTERM.
 
-    rclpy's signal handler shuts the context down; a publish or the executor's wait set can then
-    raise RCLError ("publisher's context is invalid", "failed to initialize wait set") before
-    ExternalShutdownException arrives (ros2/ros2cli#854). An error once a stop signal arrived or
-    the context is down is the shutdown itself, not a failure; otherwise it is re-raised. The
-    spin loop also checks the signal flag, for a signal that came before rclpy's handlers were
-    installed. A node that cannot start (a parameter file value out of range, bad --ros-args)
-    prints one line and exits 2.
+    Signals only set a flag (StopSignals), so the context is shut down by this function, after
+    the loop and the node, never under a callback (the rclpy race of ros2/ros2cli#854). An error
+    once a stop signal arrived or the context is down is the shutdown itself, not a failure;
+    otherwise it is re-raised. A node that cannot start (a parameter file that is missing or
+    holds a value out of range, bad --ros-args, a bad $FISH_SIM_EXECUTOR) prints one line and
+    exits 2.
     """
+    missing = missing_params_files(sys.argv[1:] if args is None else list(args))
+    if missing:
+        print(f'error: cannot start: parameter file {missing[0]} does not exist', file=sys.stderr)
+        return 2
     stop = StopSignals()
     node = None
     try:
-        rclpy.init(args=args)
-        node = node_factory()
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         executor = make_executor()
+        node = node_factory()
         executor.add_node(node)
         while stop.received is None and rclpy.ok():
             executor.spin_once(timeout_sec=SIGNAL_POLL_PERIOD)
