@@ -200,9 +200,13 @@ def test_bad_bags_one_line(tmp_path, capsys):
     garbage = tmp_path / 'garbage'
     garbage.mkdir()
     (garbage / 'metadata.yaml').write_text('not: [a, bag')
+    text_file = tmp_path / 'notes.txt'
+    text_file.write_text('not a bag\n')
     good = tmp_path / 'good'
-    write_text_bag(good, {'/a': 3}, start_s=10.0, period_s=0.01)
+    write_text_bag(good, {'/a': 3}, start_s=10.0, period_s=0.01)  # spans 0.02 s
     cases = [([str(tmp_path / 'missing')], 'does not exist'),
+             ([str(text_file)], 'cannot read bag'),
+             ([str(good), '--start-offset', '0.5'], 'past the last message'),
              ([str(killed)], '--recover'),
              ([str(garbage)], 'cannot read bag'),
              ([str(good), '--topics', '/nope'], 'not in the bag'),

@@ -71,8 +71,8 @@ def open_bag(path) -> Reader:
     if path.is_dir() and not (path / 'metadata.yaml').exists():
         raise FishSimError(f'{path} has no metadata.yaml (a killed recording? try '
                            f'`fishsim record --recover {path}`)')
-    reader = Reader(path)
     try:
+        reader = Reader(path)  # a file that is no bag fails already here
         reader.open()
     except (ReaderError, OSError, ValueError, KeyError) as error:
         reason = ' '.join(str(error).split())  # YAML errors span several lines
@@ -107,6 +107,15 @@ class Player:
         if sum(c.msgcount for c in self.connections) == 0:
             raise FishSimError(f'no messages on {", ".join(wanted)} in {reader.path}')
         self.start_ns = reader.start_time + int(options.start_offset * 1e9)
+        first = reader.messages(connections=self.connections, start=self.start_ns)
+        try:
+            if next(first, None) is None:
+                length = (reader.end_time - reader.start_time) * 1e-9
+                raise FishSimError(f'--start-offset {options.start_offset} s is past the last '
+                                   f'message on {", ".join(wanted)} (the bag spans '
+                                   f'{length:.3f} s)')
+        finally:
+            first.close()
         self.played = 0
 
     def run(self) -> int:
