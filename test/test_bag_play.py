@@ -12,6 +12,7 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from fish_sim import cli
+from fish_sim.bag.player_node import Player, PlayOptions, open_bag
 from fish_sim.bag.writer import BagWriter
 from fish_sim.model import FinParameters, fin_state
 from ros_harness import RosHarness
@@ -218,3 +219,10 @@ def test_bad_bags_one_line(tmp_path, capsys):
         assert exit_info.value.code == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and message in err[0], (arguments, err)
+    # An offset onto the last message is not past it.
+    reader = open_bag(good)
+    try:
+        last = Player(reader, PlayOptions(start_offset=0.02))  # raises if it were past
+        assert last.start_ns == reader.start_time + 20_000_000
+    finally:
+        reader.close()
