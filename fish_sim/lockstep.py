@@ -9,6 +9,7 @@ Two ways to host the nodes, with the same messages on the wire:
 """
 from __future__ import annotations
 
+import numbers
 import os
 import shutil
 import signal
@@ -17,6 +18,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import rclpy
 from rclpy.experimental import EventsExecutor
 from rclpy.parameter import Parameter
@@ -36,9 +38,14 @@ def command_period_ns(rate: float) -> int:
 
 
 def _ros_value(value) -> str:
-    if isinstance(value, bool):
+    """A parameter value as `-p name:=value` takes it (YAML): numpy numbers as plain ones."""
+    if isinstance(value, (bool, np.bool_)):
         return 'true' if value else 'false'
-    return repr(value) if isinstance(value, float) else str(value)
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    if isinstance(value, numbers.Real):
+        return repr(float(value))
+    return str(value)
 
 
 def _executable(name: str) -> str:
@@ -75,29 +82,38 @@ class LockstepSession:
         env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id),
                    ROS_AUTOMATIC_DISCOVERY_RANGE=os.environ.get(
                        'ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST'))
-        if composed:
-            from fish_controller.controller_node import ControllerNode
-            from fish_sim.sim_node import SimNode
-            rclpy.init(domain_id=self.domain_id,
-                       args=['fishsim', '--ros-args', '-p', 'use_sim_time:=true',
-                             '--log-level', log_level,
-                             *node_args['controller_node'], *node_args['sim_node']])
-            self._nodes = {'controller_node': ControllerNode(), 'sim_node': SimNode()}
-        else:
-            rclpy.init(domain_id=self.domain_id, args=['fishsim'])
-            for node_name, executable in NODE_EXECUTABLES.items():
-                args = [_executable(executable), '--ros-args', '-p', 'use_sim_time:=true',
-                        '--log-level', log_level, *node_args[node_name]]
-                log = open(log_dir / f'{node_name}.log', 'w') if log_dir else subprocess.DEVNULL
-                self._logs.append(log)
-                self._processes.append(subprocess.Popen(
-                    args, env=env, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT))
-        self.recorder = LockstepNode()
-        # EventsExecutor: ~3x the steps/s of SingleThreadedExecutor here (ENVIRONMENT.md); only
-        # its spin() hangs, and this module drives it with spin_once(timeout) alone.
-        self.executor = EventsExecutor()
-        for node in (*self._nodes.values(), self.recorder):
-            self.executor.add_node(node)
+        rclpy.init(domain_id=self.domain_id, args=[
+            'fishsim', '--ros-args', '-p', 'use_sim_time:=true', '--log-level', log_level,
+            *node_args['controller_node'], *node_args['sim_node']] if composed else ['fishsim'])
+        try:
+            if composed:
+                from fish_controller.controller_node import ControllerNode
+                from fish_sim.sim_node import SimNode
+                self._nodes['controller_node'] = ControllerNode()
+                self._nodes['sim_node'] = SimNode()
+            else:
+                for node_name, executable in NODE_EXECUTABLES.items():
+                    args = [_executable(executable), '--ros-args', '-p', 'use_sim_time:=true',
+                            '--log-level', log_level, *node_args[node_name]]
+                    log = open(log_dir / f'{node_name}.log', 'w') if log_dir \
+                        else subprocess.DEVNULL
+                    self._logs.append(log)
+                    self._processes.append(subprocess.Popen(
+                        args, env=env, stdin=subprocess.DEVNULL, stdout=log,
+                        stderr=subprocess.STDOUT))
+            self.recorder = LockstepNode()
+            # EventsExecutor: ~3x the steps/s of SingleThreadedExecutor here (ENVIRONMENT.md);
+            # only its spin() hangs, and this module drives it with spin_once(timeout) alone.
+            self.executor = EventsExecutor()
+            for node in (*self._nodes.values(), self.recorder):
+                self.executor.add_node(node)
+        except BaseException as error:
+            self._abandon()
+            if isinstance(error, FishSimError) or not isinstance(error, Exception):
+                raise
+            lines = str(error).strip().splitlines()
+            raise FishSimError(f'cannot start the nodes: {type(error).__name__}: '
+                               f'{lines[0] if lines else ""}') from None
         self.time_ns = 0
 
     # -- running -------------------------------------------------------------------------------
@@ -182,6 +198,18 @@ class LockstepSession:
             if process.poll() is not None:
                 raise FishSimError(f'{Path(process.args[0]).name} exited with code '
                                    f'{process.returncode}')
+
+    def _abandon(self) -> None:
+        """Undo a half-built session: kill what was started, leave no rclpy context."""
+        for process in self._processes:
+            process.kill()
+            process.wait()
+        for log in self._logs:
+            if log is not subprocess.DEVNULL:
+                log.close()
+        for node in self._nodes.values():
+            node.destroy_node()
+        rclpy.try_shutdown()
 
     def close(self) -> None:
         for process in self._processes:

@@ -23,6 +23,7 @@ import json
 import math
 import multiprocessing
 import os
+import queue
 import shutil
 import sys
 import time
@@ -44,6 +45,14 @@ DEFAULT_GRID = {
     'joint_stiffness': [0.1, 0.2, 0.4, 0.6, 0.8, 1.0],
 }
 CONTROLLER_AXES = ('amplitude', 'frequency', 'neutral_angle')
+#: The controller's accepted ranges (msg_docs/parameters.md): axis -> (low, high, low is open).
+CONTROLLER_RANGES = {'amplitude': (0.0, math.pi / 2, False),
+                     'frequency': (0.0, 20.0, True),
+                     'neutral_angle': (-math.pi / 4, math.pi / 4, False)}
+#: Settings of a node sweep that change its results: a resumed sweep must use the same.
+RESUME_SETTINGS = ('samples_per_cycle', 'cycles', 'settle_cycles', 'storage', 'processes')
+SETTINGS_FILE = 'settings.json'
+RESULT_WAIT = 1.0  # [s] between checks that the workers are still alive
 JOINT_MODEL = 'joint_model'
 JOINT_MODELS = (QUASI_STATIC, DYNAMIC)  # sim_node's joint_model values
 #: Axes whose values are strings: name -> the accepted values. Every other axis is a float.
@@ -113,7 +122,8 @@ def parse_axis(text: str) -> tuple[str, list]:
     if ':' in values and name not in STRING_AXES:
         try:
             start, stop, count = values.split(':')
-            return name, list(np.linspace(float(start), float(stop), int(count)))
+            # Plain floats: np.float64's repr would reach the nodes' command lines.
+            return name, [float(v) for v in np.linspace(float(start), float(stop), int(count))]
         except ValueError:
             raise FishSimError(f'cannot read the values of {name}: {values!r}') from None
     return name, _axis_values(name, values.split(','), '--set')
@@ -153,8 +163,12 @@ def build_grid(args: argparse.Namespace) -> dict:
             raise FishSimError(f'{name}: no values')
         if name not in STRING_AXES and not all(math.isfinite(v) for v in values):
             raise FishSimError(f'{name}: values must be finite numbers')
-    if any(f <= 0 for f in grid['frequency']):
-        raise FishSimError('frequency values must be > 0')
+    for name, (low, high, open_low) in CONTROLLER_RANGES.items():
+        wrong = [v for v in grid.get(name, []) if v > high or v < low or (open_low and v == low)]
+        if wrong:
+            bounds = f'{"> " if open_low else ""}{low:.4g} ... {high:.4g}'
+            raise FishSimError(f'{name} values must be within {bounds} (the controller\'s '
+                               f'range), got {", ".join(f"{v:g}" for v in wrong)}')
     numeric = [n for n in grid if n in FIN_FIELDS or n in DYNAMIC_FIELDS]
     try:
         for values in itertools.product(*(grid[n] for n in numeric)):
@@ -173,8 +187,9 @@ def cases_of(grid: dict) -> list[Case]:
 # --- one worker ----------------------------------------------------------------------------------
 
 
-def _run_worker(cases: list[Case], settings: dict, results, progress) -> None:
-    """Worker process: one lockstep session, its cases in turn."""
+def _run_worker(worker: int, cases: list[Case], settings: dict, results) -> None:
+    """Worker process: one lockstep session, its cases in turn; puts (worker, result) or
+    (worker, {'error': ...}) on `results`."""
     from fish_sim.analysis import analyze_recording, load_recording
     from fish_sim.bag.writer import BagWriter
     from fish_sim.domains import claim_domain
@@ -214,10 +229,10 @@ def _run_worker(cases: list[Case], settings: dict, results, progress) -> None:
                 result['sim_s'] = settle_s + measured / case.values['frequency']
                 (partial / 'case.json').write_text(json.dumps(result, indent=1) + '\n')
                 partial.rename(bags / case.name)
-                results.put(result)
-                progress.put(1)
+                results.put((worker, result))
     except BaseException as error:  # noqa: BLE001 - reported to the parent, which exits non-zero
-        results.put({'error': f'{type(error).__name__}: {error}'})
+        text = str(error).strip().splitlines()
+        results.put((worker, {'error': f'{type(error).__name__}: {text[0] if text else ""}'}))
         raise SystemExit(1) from None
 
 
@@ -339,13 +354,21 @@ def _offline_dynamic(params: dict, drive: tuple, samples_per_cycle: int) -> list
 # --- the command ---------------------------------------------------------------------------------
 
 
+def number_list(text: str) -> list[float]:
+    """argparse type of --amplitude, --frequency, --joint-stiffness: '0.4,0.8'."""
+    try:
+        return [float(v) for v in text.split(',')]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f'{text!r} is not comma-separated numbers, e.g. 0.4,0.8') from None
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    floats = lambda text: [float(v) for v in text.split(',')]  # noqa: E731
     parser.add_argument('-o', '--out', type=Path, default=Path('runs/sweep'),
                         help='sweep folder (created; an existing one is resumed)')
-    parser.add_argument('--amplitude', type=floats, help='A values [rad], comma separated')
-    parser.add_argument('--frequency', type=floats, help='f values [Hz], comma separated')
-    parser.add_argument('--joint-stiffness', type=floats, help='k values [N*m/rad]')
+    parser.add_argument('--amplitude', type=number_list, help='A values [rad], comma separated')
+    parser.add_argument('--frequency', type=number_list, help='f values [Hz], comma separated')
+    parser.add_argument('--joint-stiffness', type=number_list, help='k values [N*m/rad]')
     parser.add_argument('--set', action='append', metavar='NAME=V1,V2|START:STOP:N',
                         help='another grid axis: any controller knob or sim_node parameter')
     parser.add_argument('--grid', type=Path, help='YAML file: parameter -> list of values')
@@ -382,7 +405,10 @@ def run(args: argparse.Namespace) -> int:
         raise FishSimError('samples-per-cycle x frequency must stay within the controller rate '
                            'range 1 ... 5000 Hz')
     out = args.out
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise FishSimError(f'cannot create {out}: {error.strerror or error}') from None
     started = time.monotonic()
     if args.offline:
         results = offline_results(cases, args.samples_per_cycle)
@@ -412,8 +438,14 @@ def run(args: argparse.Namespace) -> int:
 def _run_cases(cases: list[Case], args: argparse.Namespace, out: Path) -> list[dict]:
     bags = out / 'bags'
     logs = out / 'logs'
-    bags.mkdir(exist_ok=True)
-    logs.mkdir(exist_ok=True)
+    settings = {'samples_per_cycle': args.samples_per_cycle, 'settle_cycles': args.settle_cycles,
+                'cycles': args.cycles, 'storage': args.storage, 'processes': args.processes}
+    recorded_settings = _check_settings(out, settings, cases)
+    try:
+        bags.mkdir(exist_ok=True)
+        logs.mkdir(exist_ok=True)
+    except OSError as error:
+        raise FishSimError(f'cannot create {bags.parent}: {error.strerror or error}') from None
     for stale in bags.glob('.partial_*'):
         shutil.rmtree(stale)
     done, todo = [], []
@@ -430,9 +462,8 @@ def _run_cases(cases: list[Case], args: argparse.Namespace, out: Path) -> list[d
             todo.append(case)
     if done:
         print(f'resuming: {len(done)} of {len(cases)} cases already complete', file=sys.stderr)
-    settings = {'samples_per_cycle': args.samples_per_cycle, 'settle_cycles': args.settle_cycles,
-                'cycles': args.cycles, 'storage': args.storage, 'bags': str(bags),
-                'logs': str(logs), 'processes': args.processes}
+    (out / SETTINGS_FILE).write_text(json.dumps(recorded_settings, indent=1) + '\n')
+    settings.update(bags=str(bags), logs=str(logs))
     workers = min(args.workers, len(todo))
     results = list(done)
     if not todo:
@@ -447,27 +478,45 @@ def _run_cases(cases: list[Case], args: argparse.Namespace, out: Path) -> list[d
     workers = min(workers, len(ordered))
     shares = [[case for group in ordered[i::workers] for case in group] for i in range(workers)]
     context = multiprocessing.get_context('spawn')
-    result_queue, progress_queue = context.Queue(), context.Queue()
+    result_queue = context.Queue()
     processes = []
     for share in shares:
         worker_logs = logs / f'worker_{len(processes)}'
         worker_logs.mkdir(exist_ok=True)
         process = context.Process(target=_run_worker, args=(
-            share, dict(settings, logs=str(worker_logs)), result_queue, progress_queue))
+            len(processes), share, dict(settings, logs=str(worker_logs)), result_queue))
         process.start()
         processes.append(process)
     bar = ProgressBar(len(todo))
-    errors = []
+    pending = [len(share) for share in shares]  # per worker: cases not yet reported
+    errors, failed = [], 0
+
+    def receive(worker: int, item: dict) -> None:
+        nonlocal failed
+        if 'error' in item:  # the worker stops: the rest of its share is not run
+            errors.append(item['error'])
+            failed += pending[worker]
+            pending[worker] = 0
+            return
+        pending[worker] -= 1
+        results.append(item)
+        bar.update(len(results) - len(done))
+
     try:
-        while len(results) - len(done) + len(errors) < len(todo):
-            item = result_queue.get()
-            if 'error' in item:
-                errors.append(item['error'])
-                if not any(p.is_alive() for p in processes):
-                    break
+        while any(pending):
+            try:
+                receive(*result_queue.get(timeout=RESULT_WAIT))
                 continue
-            results.append(item)
-            bar.update(len(results) - len(done))
+            except queue.Empty:
+                pass
+            for worker, process in enumerate(processes):
+                if pending[worker] and not process.is_alive():
+                    # What it put before exiting is in the queue's pipe: take that first.
+                    _drain(result_queue, receive)
+                    if pending[worker]:  # died without a word (killed, crashed)
+                        errors.append(f'worker {worker} exited with code {process.exitcode}')
+                        failed += pending[worker]
+                        pending[worker] = 0
     finally:
         for process in processes:
             if process.is_alive():
@@ -475,8 +524,50 @@ def _run_cases(cases: list[Case], args: argparse.Namespace, out: Path) -> list[d
             process.join()
         bar.close()
     if errors:
-        raise FishSimError(f'{len(errors)} worker(s) failed: {errors[0]} (logs in {logs})')
+        raise FishSimError(f'{failed} of {len(todo)} case(s) not run, {len(errors)} worker(s) '
+                           f'failed: {errors[0]} (logs in {logs}; finished cases are kept)')
     return sorted(results, key=lambda r: r['case'])
+
+
+def _drain(result_queue, receive) -> None:
+    """Everything already in the queue, to receive(worker, item)."""
+    while True:
+        try:
+            receive(*result_queue.get(timeout=0.2))
+        except queue.Empty:
+            return
+
+
+def _check_settings(out: Path, settings: dict, cases: list[Case]) -> dict:
+    """The settings to record in `out`; FishSimError if its finished cases used others."""
+    models = sorted({case.joint_model for case in cases})
+    wanted = {name: settings[name] for name in RESUME_SETTINGS}
+    # The settle cycles each joint model gets (None = that model's default).
+    wanted['settle_cycles'] = {m: settle_cycles(settings, Case(0, {JOINT_MODEL: m}))
+                               for m in models}
+    path = out / SETTINGS_FILE
+    finished = any((out / 'bags' / case.name / 'case.json').exists() for case in cases)
+    if not finished or not path.exists():
+        return wanted
+    try:
+        recorded = json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        raise FishSimError(f'cannot read {path}: {error}') from None
+    for name in RESUME_SETTINGS:
+        old, new = recorded.get(name), wanted[name]
+        if name == 'settle_cycles' and isinstance(old, dict):
+            old = {m: old.get(m) for m in models}
+        if old != new:
+            option = '--' + name.replace('_', '-')
+            raise FishSimError(f'{out} was run with {option} {_setting_text(old)}, not '
+                               f'{_setting_text(new)}: use the same or choose another --out')
+    return dict(recorded, **wanted)
+
+
+def _setting_text(value) -> str:
+    if isinstance(value, dict):
+        return ', '.join(f'{v} ({k})' for k, v in value.items())
+    return str(value)
 
 
 class ProgressBar:
