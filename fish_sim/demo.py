@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import shutil
 import time
 from dataclasses import asdict
 from datetime import datetime
@@ -48,17 +49,47 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fish_sim.analysis import analyze_recording, load_recording, write_outputs
-    from fish_sim.bag.writer import BagWriter
-
-    if args.cycles < 1:
-        raise FishSimError('--cycles must be >= 1')
-    if not (args.frequency > 0 and math.isfinite(args.frequency)):
-        raise FishSimError('--frequency must be > 0')
+    _validate(args)
     run_dir = args.out or default_run_dir()
     if run_dir.exists():
         raise FishSimError(f'{run_dir} exists; choose another --out (nothing was overwritten)')
-    run_dir.mkdir(parents=True)
+    try:
+        run_dir.mkdir(parents=True)
+    except OSError as error:
+        raise FishSimError(f'cannot create {run_dir}: {error.strerror or error}') from None
+    try:
+        return _run(args, run_dir)
+    except BaseException:
+        _remove_if_empty(run_dir)
+        raise
+
+
+def _validate(args: argparse.Namespace) -> None:
+    """The controller's and sim_node's ranges (msg_docs/parameters.md), before any node runs."""
+    if args.cycles < 1:
+        raise FishSimError('--cycles must be >= 1')
+    checks = (('--rate', args.rate, 1.0 <= args.rate <= 5000.0, '1 ... 5000 Hz'),
+              ('--amplitude', args.amplitude, 0.0 <= args.amplitude <= math.pi / 2,
+               '0 ... pi/2 rad'),
+              ('--frequency', args.frequency, 0.0 < args.frequency <= 20.0, '> 0 ... 20 Hz'),
+              ('--joint-stiffness', args.joint_stiffness,
+               0.0 < args.joint_stiffness < math.inf, '> 0 N*m/rad, finite'))
+    for option, value, valid, bounds in checks:
+        if not valid:  # NaN fails every comparison
+            raise FishSimError(f'{option} must be within {bounds}, got {value:g}')
+
+
+def _remove_if_empty(run_dir: Path) -> None:
+    """Remove the run folder this demo created if the failed run wrote nothing into it but
+    empty files (node logs with content are kept: they say why)."""
+    if all(path.is_dir() or path.stat().st_size == 0 for path in run_dir.rglob('*')):
+        shutil.rmtree(run_dir, ignore_errors=True)
+
+
+def _run(args: argparse.Namespace, run_dir: Path) -> int:
+    from fish_sim.analysis import analyze_recording, load_recording, write_outputs
+    from fish_sim.bag.writer import BagWriter
+
     controller = dict(FIG6_CONTROLLER, amplitude=args.amplitude, frequency=args.frequency,
                       rate=args.rate)
     sim = dict(FIG6_SIM, joint_stiffness=args.joint_stiffness)
