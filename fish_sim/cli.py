@@ -22,22 +22,10 @@ def build_parser() -> argparse.ArgumentParser:
     subparsers = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
     for name, (module_name, help_text) in COMMANDS.items():
         sub = subparsers.add_parser(name, help=help_text, description=help_text)
-        try:
-            module = importlib.import_module(module_name)
-        except ModuleNotFoundError as error:
-            if error.name != module_name:
-                raise
-            sub.set_defaults(run=_missing(name))
-            continue
+        module = importlib.import_module(module_name)  # a broken install fails here, loudly
         module.add_arguments(sub)
         sub.set_defaults(run=module.run)
     return parser
-
-
-def _missing(name: str):
-    def run(_args) -> int:
-        raise FishSimError(f'{name} is not available in this build')
-    return run
 
 
 def main(argv=None) -> int:

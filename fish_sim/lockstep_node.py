@@ -48,7 +48,6 @@ class LockstepNode(Node):
         self.writer = None  # a fish_sim.bag.writer.BagWriter, or None to record nothing
         self.now_ns = 0
         self._outputs: dict[str, int] = {}  # stamped topic -> stamp [ns] of its latest message
-        self.counts = dict.fromkeys(RECORDED_TOPICS, 0)
         self._names = {}
         self._raw_subscriptions = {}
         for topic in RECORDED_TOPICS:
@@ -63,7 +62,6 @@ class LockstepNode(Node):
         return {self._names[topic]: msgtype for topic, msgtype in RECORDED_TOPICS.items()}
 
     def on_message(self, topic: str, raw: bytes) -> None:
-        self.counts[topic] += 1
         if topic in _STAMPED:
             self._outputs[topic] = header_stamp_ns(raw)
         if self.writer is not None:
