@@ -71,9 +71,13 @@ def test_joint_model_switch_at_runtime_follows_dynamic_model(ros):
         assert message.position[1] == pytest.approx(state.phi, rel=1e-9, abs=1e-15)
         assert message.velocity[1] == pytest.approx(state.phi_dot, rel=1e-9, abs=1e-15)
         assert message.effort[1] == pytest.approx(state.joint_torque, rel=1e-9, abs=1e-15)
+        assert message.effort[0] == pytest.approx(state.drive_torque, rel=1e-9, abs=1e-15)
         wrench = wrench_by_stamp[stamp_ns(message)].wrench
         assert wrench.force.x == pytest.approx(state.thrust, rel=1e-9, abs=1e-15)
         assert wrench.force.y == pytest.approx(-state.resistance, rel=1e-9, abs=1e-15)
+        # DESIGN.md section 2: torque.z = r*F_D, r = l + b/2, in either joint model.
+        assert wrench.torque.z == pytest.approx(fin.lever_arm * state.resistance, rel=1e-9,
+                                                abs=1e-15)
         compared += 1
     assert compared > 1000
     # After a few cycles the dynamic deflection is DYNAMICS.md's 0.0970 rad, not eq. (8)'s 0.0588.

@@ -172,7 +172,10 @@ def test_grid_equals_single_cases():
     assert grid.statistics.mean_thrust.shape == (2, 2, 2)
     assert grid.state.thrust.shape == (2, 2, 2, 100)
     assert np.all(grid.statistics.steady)
-    assert grid.substeps == 5  # 64*f_n/f = 442 steps a cycle for k = 0.2 at 0.8 Hz
+    # Sub-steps a sample: 64 RK4 steps per natural period (DYNAMICS.md), for the grid's
+    # stiffest fin at its slowest drive (k = 0.2 at 0.8 Hz: 64*f_n/f = 442 steps a cycle).
+    stiffest = natural_frequency(DynamicParameters(FinParameters(joint_stiffness=0.2)))
+    assert grid.substeps == math.ceil(64 * stiffest / (0.8 * 100))
     for index in ((0, 0, 0), (1, 1, 1), (0, 1, 0), (1, 0, 1)):
         alone = simulate_dynamic(
             DynamicParameters(FinParameters(joint_stiffness=float(stiffness[0, 0, index[2]]))),

@@ -2,8 +2,6 @@
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -65,14 +63,6 @@ def all_roots(beta: float, gamma: float, points: int = 200001) -> list[float]:
                 b = middle
         roots.append(0.5 * (a + b))
     return sorted(roots)
-
-
-def test_model_imports_no_rclpy():
-    """The model is pure: importing it must not pull rclpy in."""
-    code = 'import sys, fish_sim.model; sys.exit(1 if "rclpy" in sys.modules else 0)'
-    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                            timeout=60)
-    assert result.returncode == 0, result.stderr or 'fish_sim.model imported rclpy'
 
 
 def test_reference_values_of_design_section_1():

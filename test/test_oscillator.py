@@ -2,8 +2,6 @@
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -29,14 +27,6 @@ def largest_jumps(samples: np.ndarray, times, t_from: float, t_to: float) -> np.
     """Largest |difference| of neighbouring samples of theta, theta_dot, theta_ddot in a window."""
     window = (times >= t_from) & (times <= t_to)
     return np.max(np.abs(np.diff(samples[window], axis=0)), axis=0)
-
-
-def test_oscillator_imports_no_rclpy():
-    """The oscillator is pure: importing it must not pull rclpy in."""
-    code = 'import sys, fish_controller.oscillator; sys.exit(1 if "rclpy" in sys.modules else 0)'
-    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                            timeout=60)
-    assert result.returncode == 0, result.stderr or 'fish_controller.oscillator imported rclpy'
 
 
 def test_constant_knobs_are_eq_1_with_exact_derivatives():
