@@ -352,7 +352,8 @@ class DynamicFin:
 
     @property
     def steady(self) -> bool:
-        """Whether the states at the last two drive-cycle starts agree (STREAM_STEADY_TOLERANCE)."""
+        """Whether the states at the last two drive-cycle starts agree (to
+        STREAM_STEADY_TOLERANCE)."""
         return self._steady
 
     @property

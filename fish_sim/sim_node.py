@@ -4,7 +4,6 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import replace
 from typing import NamedTuple
 
 from builtin_interfaces.msg import Time as TimeMsg

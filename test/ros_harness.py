@@ -22,6 +22,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from fish_sim.domains import claim_domain
 from fish_sim.ros_common import DATA_QOS
 
+
 def executable(name: str) -> str:
     """An installed console script: beside this Python first (the venv), then PATH."""
     candidate = Path(sys.executable).parent / name
@@ -168,4 +169,3 @@ class RosHarness:
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
         self._lock.close()
-
