@@ -12,7 +12,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from fish_controller.oscillator import Oscillator
 from fish_sim.ros_common import (COMMAND_TOPIC, DATA_QOS, StartupError, float_descriptor,
-                                 run_node, string_descriptor)
+                                 run_node, set_result, string_descriptor)
 
 #: The oscillator's knobs: parameter name -> (description, low, high, default).
 KNOBS = {
@@ -65,10 +65,7 @@ class ControllerNode(Node):
         return None
 
     def on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
-        reason = self._check_parameters({p.name: p.value for p in parameters})
-        if reason is not None:
-            return SetParametersResult(successful=False, reason=reason)
-        return SetParametersResult(successful=True)
+        return set_result(self._check_parameters({p.name: p.value for p in parameters}))
 
     def on_parameters_set(self, parameters: list[Parameter]) -> None:
         """Applies accepted values: knobs ramp from the current theta (oscillator.py)."""

@@ -8,7 +8,7 @@ from types import FrameType
 from typing import Callable
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.experimental import EventsExecutor
@@ -49,6 +49,13 @@ def float_descriptor(description: str, low: float, high: float) -> ParameterDesc
     return ParameterDescriptor(
         description=description,
         floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)])
+
+
+def set_result(reason: str | None) -> SetParametersResult:
+    """What an on-set callback returns: success, or the reason the values are refused."""
+    if reason is None:
+        return SetParametersResult(successful=True)
+    return SetParametersResult(successful=False, reason=reason)
 
 
 def string_descriptor(description: str) -> ParameterDescriptor:

@@ -20,7 +20,7 @@ from fish_sim.dynamics import (QUASI_STATIC_FREQUENCY_RATIO, DynamicFin, Dynamic
                                natural_frequency)
 from fish_sim.model import SMALL_DEFLECTION_LIMIT, FinParameters, fin_state
 from fish_sim.ros_common import (COMMAND_TOPIC, DATA_QOS, JOINT_STATES_TOPIC, WRENCH_TOPIC,
-                                 StartupError, float_descriptor, run_node,
+                                 StartupError, float_descriptor, run_node, set_result,
                                  string_descriptor)
 
 #: Model parameters: ROS name == FinParameters field -> (description, upper bound). All are > 0.
@@ -198,10 +198,7 @@ class SimNode(Node):
         return None
 
     def on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
-        reason = self._check_parameters({p.name: p.value for p in parameters})
-        if reason is not None:
-            return SetParametersResult(successful=False, reason=reason)
-        return SetParametersResult(successful=True)
+        return set_result(self._check_parameters({p.name: p.value for p in parameters}))
 
     def on_parameters_set(self, parameters: list[Parameter]) -> None:
         """Applies accepted values; the next command uses them."""
