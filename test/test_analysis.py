@@ -337,9 +337,9 @@ def test_reference_case_matches_design(tmp_path, storage, compression):
     summary = analysis.summary
     assert summary['cycles'] == 4 and summary['transition_cycles'] == 0
     for key, value in REFERENCE.items():
-        assert summary[key] == pytest.approx(value, rel=1e-2), key
-    assert summary['min_thrust_N'] == pytest.approx(-22.41e-3, rel=1e-2)
-    assert summary['max_thrust_N'] == pytest.approx(32.46e-3, rel=1e-2)
+        assert summary[key] == pytest.approx(value, rel=1e-3), key
+    assert summary['min_thrust_N'] == pytest.approx(-22.41e-3, rel=1e-3)
+    assert summary['max_thrust_N'] == pytest.approx(32.46e-3, rel=1e-3)
 
 
 def test_means_are_time_weighted_for_a_non_integer_number_of_samples_per_cycle():
@@ -626,7 +626,7 @@ def test_cli_writes_csv_json_and_figures(tmp_path):
                 'parameters', 'cycles_total', 'transition_cycles', 'summary_over', 'segments'):
         assert key in summary, key
     for key, value in REFERENCE.items():
-        assert summary[key] == pytest.approx(value, rel=1e-2), key
+        assert summary[key] == pytest.approx(value, rel=1e-3), key
     assert summary['cycles'] == 4
     assert summary['parameters']['joint_stiffness']['values'] == [0.1]
     from matplotlib import image
@@ -694,12 +694,12 @@ EXPECTED_ERRORS = {
 }
 
 
-def test_bad_bags_give_one_line_and_a_nonzero_exit(tmp_path):
+def test_bad_bags_give_one_line_and_exit_2(tmp_path):
     bags = _bad_bags(tmp_path)
     assert bags.keys() == EXPECTED_ERRORS.keys()
     for case, path in bags.items():
         result = run_analyze(path, '--out', tmp_path / 'out' / case.replace(' ', '_'))
-        assert result.returncode != 0, case
+        assert result.returncode == 2, (case, result.stderr)
         assert 'Traceback' not in result.stderr, (case, result.stderr)
         lines = result.stderr.splitlines()
         assert len(lines) == 1, (case, result.stderr)

@@ -127,5 +127,8 @@ def test_analyze_a_bag_of_the_real_nodes(ros, tmp_path):
     # Between the samples the controller and sim published, nothing was lost or unpaired
     # except possibly at the very start, before both subscriptions matched.
     assert recording.unmatched_joint_states + recording.unmatched_wrenches <= 5
-    assert pytest.approx(1.0 / RATE, rel=0.05) == float(
-        (recording.t[-1] - recording.t[0]) / (len(recording) - 1))
+    # Every received message is in the recording, paired or counted as unpaired (the stamps
+    # are the commands' and unique), and the analysis summarises exactly the paired samples.
+    assert len(recording) + recording.unmatched_joint_states == recorder.counts['joint_states']
+    assert len(recording) + recording.unmatched_wrenches == recorder.counts['fin/wrench']
+    assert analysis.summary['samples'] == len(recording)

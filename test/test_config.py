@@ -56,12 +56,12 @@ def test_nodes_read_every_parameter_of_the_config(ros):
     ('controller_node', {'rate': 200}),  # an integer for a double parameter
 ])
 def test_bad_params_file_fails_with_one_line(ros, tmp_path, node, section):
-    """The node exits non-zero with one 'error: cannot start:' line naming the parameter."""
+    """The node exits 2 with one 'error: cannot start:' line naming the parameter."""
     bad = tmp_path / 'bad.yaml'
     bad.write_text(yaml.safe_dump({f'/{node}': {'ros__parameters': section}}))
     result = subprocess.run([executable(node), '--ros-args', '--params-file', str(bad)],
                             env=ros.env, capture_output=True, text=True, timeout=60)
-    assert result.returncode != 0
+    assert result.returncode == 2, result.stderr
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith('error: cannot start: '), result.stderr
     assert next(iter(section)) in lines[0]

@@ -7,17 +7,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fish_sim.analysis.loader import DYNAMIC, QUASI_STATIC, Recording
-from fish_sim.dynamics import QUASI_STATIC_FREQUENCY_RATIO, DynamicParameters, natural_frequency
+from fish_sim.dynamics import (DYNAMIC_FIELDS, FIN_FIELDS, QUASI_STATIC_FREQUENCY_RATIO,
+                               DynamicParameters, natural_frequency)
 from fish_sim.errors import FishSimError
 from fish_sim.model import SMALL_DEFLECTION_LIMIT
 
 #: Controller knobs that fish_controller/oscillator.py ramps over one period of the faster of
 #: the old and new frequency after a change; reported as param_<name>.
 RAMPED_PARAMETERS = ('amplitude', 'frequency', 'neutral_angle')
-#: sim_node's model parameters: a change acts on the next sample.
-MODEL_PARAMETERS = ('joint_stiffness', 'peduncle_length', 'fin_length', 'fin_height', 'fin_mass',
-                    'water_density', 'drag_coefficient', 'added_mass_coefficient',
-                    'joint_damping_ratio')
+#: sim_node's model parameters (FinParameters' fields, then the dynamic model's): a change acts
+#: on the next sample. k first: the column order of cycles.csv stays what msg_docs promise.
+MODEL_PARAMETERS = ('joint_stiffness',
+                    *(name for name in FIN_FIELDS if name != 'joint_stiffness'), *DYNAMIC_FIELDS)
 PARAMETER_COLUMNS = tuple(f'param_{name}' for name in (*RAMPED_PARAMETERS, *MODEL_PARAMETERS))
 #: sim_node's string parameter that selects the fin-joint model; a change acts on the next
 #: sample (and restarts the joint ODE), so it makes a transition like a model parameter.
@@ -339,6 +340,7 @@ def _validity(row: dict) -> dict:
                    if row[f'param_{name}'] is not None})
     f_n = float(natural_frequency(values))  # sqrt(k/J)/(2*pi) [Hz], msg_docs/dynamics.md
     ratio = row['frequency_Hz'] / f_n
+    # past_resonance: beyond the quasi-static limit f/f_n > 0.5, not at resonance (f/f_n = 1).
     return {'natural_frequency_Hz': f_n, 'frequency_ratio': ratio,
             'past_resonance': int(row['joint_model'] == QUASI_STATIC
                                   and ratio > QUASI_STATIC_FREQUENCY_RATIO),

@@ -549,7 +549,7 @@ def model_power(t: np.ndarray, parameters: dict[str, list[ParameterChange]],
         P_D = -F_D*v = -torque.z*theta_dot.
     dynamic (msg_docs/dynamics.md): the drag uses v_rel = r*theta_dot + (b/2)*phi_dot, so
         P_D = -F_D*v_rel = force.y*(r*theta_dot + (b/2)*phi_dot), and the joint damper takes
-        P_c = c_j*phi_dot^2, c_j = 2*zeta*sqrt(k*J), J = m*b^2/3 + C_a*(pi/4)*rho*h^2*b^3/3.
+        P_c = c_j*phi_dot^2 (c_j, r: DynamicParameters.joint_damping, FinParameters.lever_arm).
     Parameters absent from the bag take sim_node's defaults (FinParameters, DynamicParameters).
     """
     from fish_sim.dynamics import DynamicParameters
@@ -560,17 +560,23 @@ def model_power(t: np.ndarray, parameters: dict[str, list[ParameterChange]],
     power = -torque_z * theta_dot  # quasi-static P_D [W], eq. (6)
     damper_power = np.zeros(t.shape)
     if dynamic.any():
-        value = {name: values_at([c for c in parameters.get(name, [])
-                                  if not isinstance(c.value, str)], t[dynamic], default)
-                 for name, default in defaults.items()}
-        r = value['peduncle_length'] + 0.5 * value['fin_length']  # [m]
-        v_rel = r * theta_dot[dynamic] + 0.5 * value['fin_length'] * phi_dot[dynamic]  # [m/s]
+        names = list(defaults)
+        in_force = np.column_stack([
+            values_at([c for c in parameters.get(name, []) if not isinstance(c.value, str)],
+                      t[dynamic], defaults[name]) for name in names])
+        # The parameters change a few times per bag: one DynamicParameters per combination.
+        combinations, which = np.unique(in_force, axis=0, return_inverse=True)
+        try:
+            models_in_force = [DynamicParameters.from_values(**dict(zip(names, row.tolist())))
+                               for row in combinations]
+        except ValueError as error:
+            raise FishSimError(f'the bag\'s sim_node parameters are not valid: {error}') from None
+        which = which.reshape(-1)
+        lever_arm = np.array([m.fin.lever_arm for m in models_in_force])[which]  # r [m]
+        half_fin = np.array([0.5 * m.fin.fin_length for m in models_in_force])[which]  # b/2 [m]
+        damping = np.array([m.joint_damping for m in models_in_force])[which]  # c_j [N*m*s/rad]
+        v_rel = lever_arm * theta_dot[dynamic] + half_fin * phi_dot[dynamic]  # [m/s]
         power[dynamic] = force_y[dynamic] * v_rel  # force.y = -F_D: P_D = -F_D*v_rel [W]
-        b = value['fin_length']
-        inertia = (value['fin_mass'] * b * b / 3.0 + value['added_mass_coefficient'] * 0.25
-                   * math.pi * value['water_density'] * value['fin_height'] ** 2 * b ** 3 / 3.0)
-        damping = 2.0 * value['joint_damping_ratio'] * np.sqrt(
-            value['joint_stiffness'] * inertia)  # c_j [N*m*s/rad]
         damper_power[dynamic] = damping * phi_dot[dynamic] ** 2  # P_c [W]
     return dynamic, power, damper_power
 
