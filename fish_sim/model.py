@@ -485,10 +485,11 @@ def fin_response(params: FinParameters | dict, theta, theta_dot, theta_ddot) -> 
         if not np.all(np.isfinite(samples[name])):
             raise ValueError(f'{name} must be finite everywhere')
     theta, theta_dot, theta_ddot = samples.values()
-    r = p['peduncle_length'] + 0.5 * p['fin_length']
+    r = p['peduncle_length'] + 0.5 * p['fin_length']  # r = l + b/2 [m], eq. (2)
+    # c = C_D*rho*S/2 with S = b*h [kg/m], so that |F_D| = c*v^2*cos(phi), eq. (5)
     c = 0.5 * p['drag_coefficient'] * p['water_density'] * p['fin_length'] * p['fin_height']
-    half_chord = 0.5 * p['fin_length']
-    velocity = r * theta_dot  # eq. (2) [m/s]
+    half_chord = 0.5 * p['fin_length']  # b/2 [m], eq. (7)
+    velocity = r * theta_dot  # eq. (2): v = theta_dot*(l + b/2), signed along e_theta [m/s]
     inertia_force = -p['fin_mass'] * r * theta_ddot  # eq. (4) [N]
     drag_magnitude = c * velocity * np.abs(velocity)  # c*v*|v| [N]
     compliance = half_chord / p['joint_stiffness']  # (b/2)/k [rad/N]
@@ -503,7 +504,8 @@ def fin_response(params: FinParameters | dict, theta, theta_dot, theta_ddot) -> 
     alpha = theta + phi  # eq. (3) [rad]
     thrust = -drag_magnitude * np.sin(alpha)  # eq. (9) [N]
     power = -resistance * velocity  # eq. (6) integrand [W]
-    drive_torque = -r * (inertia_force + resistance)  # [N*m]
+    # tau_drive = -r*(F_m + F_D) [N*m] about +z: the torque the drive applies (DESIGN.md 2)
+    drive_torque = -r * (inertia_force + resistance)
     return FinState(
         phi=phi,
         alpha=np.broadcast_to(alpha, shape),
