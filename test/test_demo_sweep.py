@@ -1,29 +1,20 @@
 """`fishsim demo` and `fishsim sweep` end to end: real nodes, real bags, real figures."""
 from __future__ import annotations
 
-import csv
 import json
 import math
 import os
 import signal
 import subprocess
+import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
-from matplotlib import image
 
+from fish_sim.lockstep import _ros_value
 from fish_sim.model import FinParameters, cycle_statistics, simulate_cycles
-from ros_harness import executable
-
-FISHSIM = executable('fishsim')
-
-
-def fishsim(*args: str, timeout: float = 300.0, **kwargs) -> subprocess.CompletedProcess:
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    return subprocess.run([FISHSIM, *args], capture_output=True, text=True, timeout=timeout,
-                          env=env, **kwargs)
+from helpers import FISHSIM, assert_png, assert_user_error, fishsim, read_csv
 
 
 def model_statistics(amplitude: float, frequency: float, **params) -> dict:
@@ -37,16 +28,10 @@ def model_statistics(amplitude: float, frequency: float, **params) -> dict:
             'max_abs_phi_rad': float(stats.max_deflection)}
 
 
-def assert_png(path: Path) -> None:
-    assert path.stat().st_size > 10_000, f'{path} looks empty'
-    pixels = image.imread(path)
-    assert pixels.ndim == 3 and pixels.shape[0] > 200 and pixels.shape[1] > 300
-    assert pixels[..., :3].std() > 0.05, f'{path} is a blank image'
-
-
 @pytest.mark.parametrize('hosting', ['processes', 'composed'])
 def test_demo_reproduces_design_reference_values(tmp_path, hosting):
-    """Fig. 6 case through the installed nodes: DESIGN.md section 1's numbers (rel 1e-2)."""
+    """Fig. 6 case through the installed nodes: DESIGN.md section 1's numbers, which it prints
+    to 4 significant digits (rel 1e-3)."""
     run_dir = tmp_path / 'demo'
     args = ['demo', '--out', str(run_dir), '--cycles', '3']
     if hosting == 'composed':
@@ -58,7 +43,7 @@ def test_demo_reproduces_design_reference_values(tmp_path, hosting):
     reference = {'mean_thrust_N': 4.224e-3, 'max_resistance_N': 0.19477,
                  'mean_power_W': 23.58e-3, 'max_abs_phi_rad': 0.05882}
     for key, value in reference.items():
-        assert summary[key] == pytest.approx(value, rel=1e-2), key
+        assert summary[key] == pytest.approx(value, rel=1e-3), key
     assert summary['cycles'] >= 3
     run = json.loads((run_dir / 'run.json').read_text())
     # Lockstep: every period of the run is on record, none dropped.
@@ -85,15 +70,8 @@ def test_demo_refuses_existing_output(tmp_path):
     existing.mkdir()
     (existing / 'keep.txt').write_text('precious')
     result = fishsim('demo', '--out', str(existing))
-    assert result.returncode != 0
-    assert len(result.stderr.strip().splitlines()) == 1
-    assert 'Traceback' not in result.stderr
+    assert_user_error(result)
     assert (existing / 'keep.txt').read_text() == 'precious'
-
-
-def read_csv(path: Path) -> list[dict]:
-    with open(path) as handle:
-        return list(csv.DictReader(handle))
 
 
 GRID = ['--amplitude', '0.2,0.35', '--frequency', '0.8,1.6', '--joint-stiffness', '0.1,0.5']
@@ -202,9 +180,7 @@ def test_sweep_rejects_bad_grid(tmp_path):
     for bad in (['--joint-stiffness', '-1'], ['--set', 'fin_mass=abc'],
                 ['--set', 'wingspan=1,2'], ['--frequency', '0']):
         result = fishsim('sweep', '--out', str(tmp_path / 'x'), *bad, timeout=60)
-        assert result.returncode != 0, bad
-        assert len(result.stderr.strip().splitlines()) == 1, result.stderr
-        assert 'Traceback' not in result.stderr
+        assert_user_error(result)
 
 
 def test_sweep_extra_axis_from_yaml(tmp_path):
@@ -222,3 +198,155 @@ def test_sweep_extra_axis_from_yaml(tmp_path):
         expected = model_statistics(0.3, 1.0, joint_stiffness=0.2, fin_mass=float(row['fin_mass']))
         assert float(row['mean_thrust_N']) == pytest.approx(expected['mean_thrust_N'], rel=1e-6)
     assert not math.isclose(float(rows[0]['mean_thrust_N']), float(rows[2]['mean_thrust_N']))
+
+
+@pytest.mark.parametrize('bad', [
+    ['--amplitude', '-1'], ['--amplitude', '2.0'], ['--frequency', '25'],
+    ['--set', 'neutral_angle=1.0'], ['--set', 'amplitude=0.1:2.0:3']])
+@pytest.mark.parametrize('mode', ['offline', 'nodes'])
+def test_sweep_rejects_values_outside_the_controller_ranges(tmp_path, bad, mode):
+    """A in [0, pi/2], f in (0, 20], theta0 in [-pi/4, pi/4] (msg_docs/parameters.md), offline
+    and through the nodes alike, before any node starts and without results."""
+    out = tmp_path / 'x'
+    result = fishsim('sweep', '--out', str(out), *bad, *(['--offline'] if mode == 'offline'
+                                                         else ['--workers', '1']), timeout=60)
+    assert_user_error(result)
+    assert 'range' in result.stderr, result.stderr
+    assert not (out / 'sweep.csv').exists()
+
+
+@pytest.mark.parametrize('option', ['--amplitude', '--frequency', '--joint-stiffness'])
+def test_sweep_number_list_error_says_what_it_takes(tmp_path, option):
+    result = fishsim('sweep', '--offline', '--out', str(tmp_path / 'x'), option, '0.4,abc',
+                     timeout=60)
+    assert result.returncode == 2
+    assert 'Traceback' not in result.stderr and '<lambda>' not in result.stderr
+    last = result.stderr.strip().splitlines()[-1]
+    assert option in last and 'comma-separated numbers, e.g. 0.4,0.8' in last, result.stderr
+
+
+@pytest.mark.parametrize('command', [['sweep', '--offline'], ['sweep'], ['demo']])
+def test_unwritable_out_is_one_line(command):
+    result = fishsim(*command, '--out', '/proc/fishsim_no/run', timeout=60)
+    assert_user_error(result)
+    assert '/proc/fishsim_no/run' in result.stderr
+
+
+@pytest.mark.parametrize('bad', [['--rate', '0'], ['--rate', '-5'], ['--rate', '6000'],
+                                 ['--amplitude', 'nan'], ['--amplitude', '2'],
+                                 ['--frequency', '25'], ['--joint-stiffness', '-1'],
+                                 ['--joint-stiffness', 'inf']])
+def test_demo_rejects_bad_input_and_leaves_no_folder(tmp_path, bad):
+    run_dir = tmp_path / 'nested' / 'demo'
+    result = fishsim('demo', '--out', str(run_dir), *bad, timeout=60)
+    assert_user_error(result)
+    assert bad[0] in result.stderr
+    assert not run_dir.exists()
+
+
+def test_lockstep_session_that_cannot_start_cleans_up(tmp_path):
+    """A node rejecting its parameters while the session is built: one FishSimError, and no
+    rclpy context left behind (a second session in the same process starts)."""
+    script = tmp_path / 'session.py'
+    script.write_text(
+        'from fish_sim.domains import claim_domain\n'
+        'from fish_sim.errors import FishSimError\n'
+        'from fish_sim.lockstep import LockstepSession\n'
+        'import rclpy\n'
+        'domain, lock = claim_domain()\n'
+        'with lock:\n'
+        '    try:\n'
+        '        LockstepSession({"amplitude": 2.0, "frequency": 1.0, "rate": 100.0}, {},\n'
+        '                        composed=True, domain_id=domain)\n'
+        '    except FishSimError as error:\n'
+        '        print("error:", error)\n'
+        '    print("context left:", rclpy.ok())\n'
+        '    with LockstepSession({"frequency": 1.0, "rate": 100.0}, {}, composed=True,\n'
+        '                         domain_id=domain) as session:\n'
+        '        print("second session:", rclpy.ok())\n')
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    result = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                            timeout=60, env=env)
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert lines[0].startswith('error: cannot start the nodes:') and 'amplitude' in lines[0]
+    assert lines[1:] == ['context left: False', 'second session: True'], result.stdout
+
+
+def test_sweep_worker_failure_with_several_cases_ends(tmp_path):
+    """A worker that fails with cases still to run: the sweep ends (does not wait forever for
+    them), counts them as failed and exits with one line. The cases bypass build_grid (which
+    now refuses A = 2 rad) so that the controller itself rejects them in the worker."""
+    script = tmp_path / 'failing_sweep.py'
+    script.write_text(
+        'import argparse, sys\n'
+        'from pathlib import Path\n'
+        'from fish_sim import sweep\n'
+        'from fish_sim.errors import FishSimError\n'
+        "if __name__ == '__main__':\n"
+        "    grid = {'amplitude': [2.0], 'frequency': [1.0, 2.0], 'joint_stiffness': [0.1],\n"
+        "            'joint_model': ['quasi_static']}\n"
+        '    args = argparse.Namespace(samples_per_cycle=100, settle_cycles=None, cycles=1,\n'
+        "                              storage='mcap', processes=False, workers=1)\n"
+        '    out = Path(sys.argv[1])\n'
+        '    out.mkdir()\n'
+        '    try:\n'
+        '        sweep._run_cases(sweep.cases_of(grid), args, out)\n'
+        '    except FishSimError as error:\n'
+        '        print(error)\n'
+        '        sys.exit(2)\n')
+    out = tmp_path / 'sweep'
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    result = subprocess.run([sys.executable, str(script), str(out)], capture_output=True,
+                            text=True, timeout=120, env=env)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert '2 of 2 case(s) not run, 1 worker(s) failed' in result.stdout, result.stdout
+    assert 'amplitude' in result.stdout
+    assert not list((out / 'bags').glob('case_*'))
+
+
+def test_ros_value_writes_numpy_numbers_as_plain_ones():
+    assert _ros_value(np.float64(0.02)) == '0.02'
+    assert _ros_value(np.int64(3)) == '3'
+    assert _ros_value(np.bool_(True)) == 'true'
+    assert _ros_value(0.25) == '0.25' and _ros_value('dynamic') == 'dynamic'
+
+
+def test_sweep_linspace_axis_through_the_nodes(tmp_path):
+    """--set NAME=START:STOP:N reaches the nodes as plain numbers (one worker, two cases)."""
+    out = tmp_path / 'mass'
+    result = fishsim('sweep', '--out', str(out), '--amplitude', '0.3', '--frequency', '2.0',
+                     '--joint-stiffness', '0.2', '--set', 'fin_mass=0.01:0.03:2',
+                     '--workers', '1', '--cycles', '1', '--no-plots')
+    assert result.returncode == 0, result.stderr
+    rows = read_csv(out / 'sweep.csv')
+    assert [float(r['fin_mass']) for r in rows] == [0.01, 0.03]
+    for row in rows:
+        expected = model_statistics(0.3, 2.0, joint_stiffness=0.2, fin_mass=float(row['fin_mass']))
+        assert float(row['mean_thrust_N']) == pytest.approx(expected['mean_thrust_N'], rel=1e-3)
+    assert json.loads((out / 'grid.json').read_text())['fin_mass'] == [0.01, 0.03]
+
+
+def test_sweep_resume_refuses_other_settings(tmp_path):
+    """Finished cases are only reused with the settings they were run with."""
+    out = tmp_path / 'sweep'
+    args = ['sweep', '--out', str(out), '--amplitude', '0.3', '--frequency', '2.0',
+            '--joint-stiffness', '0.2', '--workers', '1', '--no-plots', '--cycles', '1']
+    result = fishsim(*args)
+    assert result.returncode == 0, result.stderr
+    before = (out / 'sweep.csv').read_text()
+    stamp = (out / 'bags' / 'case_00000' / 'case.json').stat().st_mtime_ns
+    for other, named in ((['--cycles', '2'], '--cycles'),
+                         (['--samples-per-cycle', '50'], '--samples-per-cycle'),
+                         (['--settle-cycles', '2'], '--settle-cycles'),
+                         (['--storage', 'sqlite3'], '--storage'),
+                         (['--processes'], '--processes')):
+        result = fishsim(*args, *other, timeout=60)
+        assert_user_error(result)
+        assert named in result.stderr, result.stderr
+        assert (out / 'sweep.csv').read_text() == before
+    # The default settle cycles of the quasi-static model given explicitly: the same run.
+    result = fishsim(*args, '--settle-cycles', '1')
+    assert result.returncode == 0, result.stderr
+    assert 'resuming: 1 of 1' in result.stderr
+    assert (out / 'bags' / 'case_00000' / 'case.json').stat().st_mtime_ns == stamp

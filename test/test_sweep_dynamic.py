@@ -1,22 +1,17 @@
 """`fishsim sweep --joint-model`: both fin-joint models through the real nodes and offline."""
 from __future__ import annotations
 
-import csv
 import json
 import math
-import os
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
-from matplotlib import image
 
 from fish_sim.dynamics import DynamicParameters, natural_frequency, simulate_dynamic
 from fish_sim.model import FinParameters, cycle_statistics, simulate_cycles
-from ros_harness import executable
+from helpers import assert_png as assert_figure, fishsim, read_csv
 
-FISHSIM = executable('fishsim')
 GRID = ['--amplitude', '0.2,0.35', '--frequency', '0.8,1.6', '--joint-stiffness', '0.1,0.5']
 STATISTICS = ('mean_thrust_N', 'max_resistance_N', 'mean_power_W', 'max_abs_phi_rad')
 #: Node runs against the dense offline reference: the means of the periodic steady state agree
@@ -29,26 +24,13 @@ COMPARISON_FIGURES = [f'{stem}_vs_{x}.png' for stem in ('thrust', 'power', 'thru
                       for x in ('frequency_ratio', 'k')]
 
 
-def fishsim(*args: str, timeout: float = 300.0) -> subprocess.CompletedProcess:
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    return subprocess.run([FISHSIM, *args], capture_output=True, text=True, timeout=timeout,
-                          env=env)
-
-
-def read_csv(path: Path) -> list[dict]:
-    with open(path) as handle:
-        return list(csv.DictReader(handle))
-
-
 def number(text: str) -> float | None:
     return None if text == '' else float(text)
 
 
 def assert_png(path: Path) -> None:
-    assert path.stat().st_size > 10_000, f'{path} looks empty'
-    pixels = image.imread(path)
-    assert pixels.ndim == 3 and pixels.shape[0] > 300 and pixels.shape[1] > 400
-    assert pixels[..., :3].std() > 0.05, f'{path} is a blank image'
+    """The comparison figures are larger than the sweep's."""
+    assert_figure(path, min_height=300, min_width=400)
 
 
 def dynamic_reference(amplitude: float, frequency: float, k: float) -> dict:
@@ -188,7 +170,8 @@ def test_offline_past_resonance_is_flagged_for_the_quasi_static_model_only(tmp_p
         expected = past and row['joint_model'] == 'quasi_static'
         assert row['past_resonance'] == str(int(expected)), row
         if row['joint_stiffness'] == '0.02' and row['frequency'] == '2.0':
-            assert float(row['frequency_ratio']) == pytest.approx(2.0 / 1.7502, rel=1e-3)
+            f_n = float(natural_frequency(DynamicParameters.from_values(joint_stiffness=0.02)))
+            assert float(row['frequency_ratio']) == pytest.approx(2.0 / f_n, rel=1e-6)
 
 
 def test_joint_model_axis_from_set_and_yaml_and_bad_values(tmp_path):
