@@ -440,7 +440,6 @@ def _run_cases(cases: list[Case], args: argparse.Namespace, out: Path) -> list[d
     logs = out / 'logs'
     settings = {'samples_per_cycle': args.samples_per_cycle, 'settle_cycles': args.settle_cycles,
                 'cycles': args.cycles, 'storage': args.storage, 'processes': args.processes}
-    recorded_settings = _check_settings(out, settings, cases)
     try:
         bags.mkdir(exist_ok=True)
         logs.mkdir(exist_ok=True)
@@ -460,6 +459,7 @@ def _run_cases(cases: list[Case], args: argparse.Namespace, out: Path) -> list[d
             done.append(result)
         else:
             todo.append(case)
+    recorded_settings = _check_settings(out, settings, cases)
     if done:
         print(f'resuming: {len(done)} of {len(cases)} cases already complete', file=sys.stderr)
     (out / SETTINGS_FILE).write_text(json.dumps(recorded_settings, indent=1) + '\n')
@@ -598,8 +598,8 @@ class ProgressBar:
 def write_csv(path: Path, results: list[dict]) -> None:
     if not results:
         raise FishSimError('no case produced a result')
-    axes = [k for k in results[0] if k not in RESULT_COLUMNS and k not in ('case', 'wall_s',
-                                                                             'sim_s')]
+    axes = [k for k in results[0]
+            if k not in RESULT_COLUMNS and k not in ('case', 'wall_s', 'sim_s')]
     columns = ['case', *axes, *RESULT_COLUMNS]
     with open(path, 'w', newline='') as handle:
         writer = csv.DictWriter(handle, fieldnames=columns, extrasaction='ignore')
@@ -679,7 +679,6 @@ def plot_sweep(results: list[dict], grid: dict, out: Path) -> list[Path]:
         plt.close(figure)
         paths.append(path)
     return paths
-
 
 
 # --- quasi-static vs dynamic: thrust per watt, best stiffness ------------------------------------
