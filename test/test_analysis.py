@@ -169,8 +169,8 @@ def parameter_event_cdr(ns: int, node: str, new: dict | None = None,
     return TYPESTORE.serialize_cdr(message, PARAMETER_EVENT)
 
 
-def declaration_events(t: float, knobs: dict, stiffness: float) -> list[tuple[float, str, dict,
-                                                                               dict]]:
+def declaration_events(t: float, knobs: dict,
+                       stiffness: float) -> list[tuple[float, str, dict, dict]]:
     """What the two nodes publish on /parameter_events when they declare their parameters."""
     return [(t, '/controller_node', knobs, {}),
             (t, '/sim_node', {'joint_stiffness': stiffness, 'fin_mass': 0.02}, {})]
@@ -564,8 +564,8 @@ def test_mixed_messages_decode_like_rosbags(tmp_path):
         wrenches = writer.add_connection('/fin/wrench', WRENCH, typestore=TYPESTORE)
         for i, ns in enumerate(samples.stamps()):
             ns = int(ns)
-            names = ('caudal_fin_joint', 'peduncle_joint') if i % 3 else ('peduncle_joint',
-                                                                           'caudal_fin_joint')
+            names = ('caudal_fin_joint', 'peduncle_joint') if i % 3 \
+                else ('peduncle_joint', 'caudal_fin_joint')
             writer.write(joints, ns, joint_state_cdr(ns, samples, i, names))
             if i % 5 == 0:  # another publisher on the topic (e.g. a state publisher)
                 writer.write(joints, ns + 1, joint_state_cdr(ns + 1, samples, i, ('wheel',)))
@@ -640,8 +640,8 @@ def test_cli_writes_csv_json_and_figures(tmp_path):
 
     again = run_analyze(bag, '--out', tmp_path / 'elsewhere', '--no-figures')
     assert again.returncode == 0, again.stderr
-    assert sorted(p.name for p in (tmp_path / 'elsewhere').iterdir()) == ['cycles.csv',
-                                                                           'summary.json']
+    written = sorted(p.name for p in (tmp_path / 'elsewhere').iterdir())
+    assert written == ['cycles.csv', 'summary.json']
 
 
 def _bad_bags(tmp_path: Path) -> dict[str, Path]:
@@ -666,8 +666,8 @@ def _bad_bags(tmp_path: Path) -> dict[str, Path]:
         chatter = writer.add_connection('/chatter', 'std_msgs/msg/String', typestore=TYPESTORE)
         message = _types('std_msgs/msg/String')(data='hello')
         for i in range(10):
-            writer.write(chatter, T0_NS + i, TYPESTORE.serialize_cdr(message,
-                                                                    'std_msgs/msg/String'))
+            writer.write(chatter, T0_NS + i,
+                         TYPESTORE.serialize_cdr(message, 'std_msgs/msg/String'))
     bags['foreign bag'] = foreign
     silent = tmp_path / 'silent'
     with Writer(silent, version=9, storage_plugin=StoragePlugin.SQLITE3) as writer:

@@ -5,7 +5,6 @@ import math
 import subprocess
 import time
 
-import pytest
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import ParameterEvent
 from rclpy.qos import QoSProfile, ReliabilityPolicy
