@@ -19,7 +19,7 @@ setup(
     zip_safe=True,
     maintainer='fish_sim developers',
     maintainer_email='fish-sim@example.org',
-    description='Single-drive robotic fish with an elastic caudal-fin joint: nodes, bags, analysis',
+    description='Single-drive robotic fish with an elastic caudal-fin joint: nodes, bags, plots',
     license='Apache-2.0',
     tests_require=['pytest'],
     entry_points={
