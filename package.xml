@@ -30,6 +30,7 @@
   <exec_depend>ament_index_python</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-flake8</test_depend>
   <test_depend>ament_index_python</test_depend>
 
   <export>
