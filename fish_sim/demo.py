@@ -140,7 +140,8 @@ def _print_table(summary: dict, speed: dict, run_dir: Path, reference: bool) -> 
     print(header + (f'{"DESIGN.md":>12}' if reference else ''))
     for label, key, scale, unit in rows:
         value = summary[key]
-        line = f'{label:<16}{"-" if value is None else format(value * scale, ".5g"):>12}  {unit:<5}'
+        shown = '-' if value is None else format(value * scale, '.5g')
+        line = f'{label:<16}{shown:>12}  {unit:<5}'
         if reference:
             line += f'{REFERENCE[key] * scale:>12.5g}'
         print(line)

@@ -234,4 +234,3 @@ class LockstepSession:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
