@@ -80,11 +80,20 @@ class StopSignals:
 
     def __init__(self) -> None:
         self.received: int | None = None
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(signum, self._on_signal)
+        self._previous = {signum: signal.signal(signum, self._on_signal)
+                          for signum in (signal.SIGINT, signal.SIGTERM)}
+
+    @property
+    def raised(self) -> bool:
+        return self.received is not None
 
     def _on_signal(self, signum: int, frame: FrameType | None) -> None:
         self.received = signum
+
+    def restore(self) -> None:
+        """Put back the handlers that were there before (for in-process callers)."""
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler)
 
 
 def missing_params_files(args: list[str]) -> list[str]:
@@ -124,12 +133,12 @@ def run_node(node_factory: Callable[[], Node], args: list[str] | None = None) ->
         executor = make_executor()
         node = node_factory()
         executor.add_node(node)
-        while stop.received is None and rclpy.ok():
+        while not stop.raised and rclpy.ok():
             executor.spin_once(timeout_sec=SIGNAL_POLL_PERIOD)
     except ExternalShutdownException:
         pass
     except Exception as error:  # noqa: BLE001 - see the docstring
-        if stop.received is None:
+        if not stop.raised:
             if node is None:
                 what = '' if isinstance(error, StartupError) else f'{type(error).__name__}: '
                 print(f'error: cannot start: {what}{error}', file=sys.stderr)

@@ -10,14 +10,15 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from rosbags.interfaces import Connection, QosDurability, QosReliability
 from rosbags.rosbag2 import Reader
 from rosbags.rosbag2.errors import ReaderError
 from rosgraph_msgs.msg import Clock
 
 from fish_sim.bag.recorder_node import message_class
-from fish_sim.bag.signals import StopFlag
 from fish_sim.errors import FishSimError
+from fish_sim.ros_common import StopSignals
 
 #: Publisher depth when the bag's offered QoS does not say (a remote publisher's depth is
 #: unknown to DDS): the project's DATA_QOS depth.
@@ -120,9 +121,9 @@ class Player:
 
     def run(self) -> int:
         """Publish until the end (or forever with loop) or SIGINT/SIGTERM; returns 0."""
-        stop = StopFlag()
+        stop = StopSignals()
         try:
-            rclpy.init(args=[])
+            rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
             node = Node('fishsim_player')
             try:
                 self._play(node, stop)
@@ -136,7 +137,7 @@ class Player:
             stop.restore()
         return 0
 
-    def _play(self, node: Node, stop: StopFlag) -> None:
+    def _play(self, node: Node, stop: StopSignals) -> None:
         options = self.options
         publishers = {
             c.topic: node.create_publisher(message_class(c.msgtype), self.remaps.get(
@@ -157,7 +158,7 @@ class Player:
                 node.get_logger().warning(f'{publisher.topic_name}: not every subscriber '
                                           f'acknowledged the last messages within {ACK_TIMEOUT} s')
 
-    def _wait_for_subscribers(self, node: Node, publishers: dict, stop: StopFlag) -> None:
+    def _wait_for_subscribers(self, node: Node, publishers: dict, stop: StopSignals) -> None:
         deadline = time.monotonic() + self.options.wait_for_subscribers
         wanted = self.options.min_subscribers
         while not stop.raised and time.monotonic() < deadline:
@@ -171,14 +172,14 @@ class Player:
                                       f' after {self.options.wait_for_subscribers} s: playing '
                                       'anyway')
 
-    def _sleep_until(self, wall: float, stop: StopFlag) -> None:
+    def _sleep_until(self, wall: float, stop: StopSignals) -> None:
         while not stop.raised:
             left = wall - time.monotonic()
             if left <= 0.0:
                 return
             time.sleep(min(left, SLICE))
 
-    def _play_once(self, publishers: dict, clock, stop: StopFlag) -> None:
+    def _play_once(self, publishers: dict, clock, stop: StopSignals) -> None:
         """One pass: bag time t [ns] is due at wall_start + (t - start) / rate."""
         rate = self.options.rate
         wall_start = time.monotonic()

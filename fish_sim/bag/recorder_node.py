@@ -11,11 +11,12 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
-from fish_sim.bag.signals import StopFlag
 from fish_sim.bag.writer import BagWriter
 from fish_sim.errors import FishSimError
-from fish_sim.ros_common import COMMAND_TOPIC, JOINT_STATES_TOPIC, WRENCH_TOPIC
+from fish_sim.ros_common import (COMMAND_TOPIC, JOINT_STATES_TOPIC, WRENCH_TOPIC,
+                                 StopSignals)
 
 #: What `fishsim record` records without topic arguments: the project's data topics and
 #: /parameter_events, so that every parameter change is in the bag beside the data it changed.
@@ -128,10 +129,10 @@ def record(writer: BagWriter, topics: list[str] | None, duration: float | None =
     (ENVIRONMENT.md), and its spin() hangs, so it is driven by spin_once with a timeout.
     Exit code 0 on every signal: an error once a signal arrived is the shutdown itself.
     """
-    stop = StopFlag()
+    stop = StopSignals()
     node = None
     try:
-        rclpy.init(args=[])
+        rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
         node = RecorderNode(writer, topics, use_sim_time)
         executor = EventsExecutor()
         executor.add_node(node)
