@@ -146,10 +146,15 @@ def run_node(node_factory: Callable[[], Node], args: list[str] | None = None) ->
             if rclpy.ok():
                 raise
     finally:
-        if node is not None:
-            try:
-                node.destroy_node()
-            except Exception:  # noqa: BLE001 - the context may already be gone
-                pass
-        rclpy.try_shutdown()
+        shut_down(node)
     return 0
+
+
+def shut_down(node: Node | None) -> None:
+    """Destroy `node` (if any) and shut the default context down, in that order."""
+    if node is not None:
+        try:
+            node.destroy_node()
+        except Exception:  # noqa: BLE001 - the context may already be gone
+            pass
+    rclpy.try_shutdown()

@@ -16,7 +16,7 @@ from rclpy.signals import SignalHandlerOptions
 from fish_sim.bag.writer import BagWriter
 from fish_sim.errors import FishSimError
 from fish_sim.ros_common import (COMMAND_TOPIC, JOINT_STATES_TOPIC, WRENCH_TOPIC,
-                                 StopSignals)
+                                 StopSignals, shut_down)
 
 #: What `fishsim record` records without topic arguments: the project's data topics and
 #: /parameter_events, so that every parameter change is in the bag beside the data it changed.
@@ -147,12 +147,7 @@ def record(writer: BagWriter, topics: list[str] | None, duration: float | None =
             raise
     finally:
         try:
-            if node is not None:
-                try:
-                    node.destroy_node()
-                except Exception:  # noqa: BLE001 - the context may already be gone
-                    pass
-            rclpy.try_shutdown()
+            shut_down(node)
         finally:
             # Signals only set the flag until here, so a second Ctrl-C cannot tear the bag.
             writer.close()
