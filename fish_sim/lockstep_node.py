@@ -14,6 +14,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from fish_sim.bag.recorder_node import message_class
 from fish_sim.ros_common import COMMAND_TOPIC, DATA_QOS, JOINT_STATES_TOPIC, WRENCH_TOPIC
 
 #: topic -> type recorded by default (relative names resolve in the node's namespace).
@@ -52,7 +53,7 @@ class LockstepNode(Node):
         self._raw_subscriptions = {}
         for topic in RECORDED_TOPICS:
             subscription = self.create_subscription(
-                _message_class(RECORDED_TOPICS[topic]), topic,
+                message_class(RECORDED_TOPICS[topic]), topic,
                 lambda raw, topic=topic: self.on_message(topic, raw), DATA_QOS, raw=True)
             self._names[topic] = subscription.topic_name
             self._raw_subscriptions[topic] = subscription
@@ -88,9 +89,3 @@ class LockstepNode(Node):
                 and all(self._raw_subscriptions[topic].get_publisher_count() >= 1
                         for topic in _STAMPED)
                 and self.count_subscribers(self._names[COMMAND_TOPIC]) >= 2)
-
-
-def _message_class(msgtype: str):
-    package, _, name = msgtype.split('/')
-    module = __import__(f'{package}.msg', fromlist=[name])
-    return getattr(module, name)
