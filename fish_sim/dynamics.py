@@ -149,6 +149,17 @@ def frequency_ratio_exceeded(params: DynamicParameters | dict, frequency):
     return np.asarray(frequency) / natural_frequency(params) > QUASI_STATIC_FREQUENCY_RATIO
 
 
+def frequency_validity(params: DynamicParameters | dict, frequency: float,
+                       quasi_static: bool) -> dict:
+    """f_n [Hz] of the fin (the same physical fin in either model), f/f_n for the drive
+    frequency f [Hz], and `past_resonance`: the quasi-static model used beyond its limit
+    f/f_n > QUASI_STATIC_FREQUENCY_RATIO (beyond the limit, not yet at resonance f/f_n = 1)."""
+    f_n = float(natural_frequency(params))
+    ratio = frequency / f_n
+    return {'natural_frequency_Hz': f_n, 'frequency_ratio': ratio,
+            'past_resonance': int(quasi_static and ratio > QUASI_STATIC_FREQUENCY_RATIO)}
+
+
 def quasi_static_fold_possible(params: FinParameters | DynamicParameters | dict, amplitude,
                                frequency):
     """k < (b/2)*c*(r*A*omega)^2 (DYNAMICS.md): somewhere in the cycle eq. (8)'s residual

@@ -35,7 +35,7 @@ import numpy as np
 from fish_sim.analysis.cycles import DYNAMIC_STEADY_TOLERANCE
 from fish_sim.analysis.loader import DYNAMIC, QUASI_STATIC
 from fish_sim.dynamics import (DYNAMIC_FIELDS, FIN_FIELDS, QUASI_STATIC_FREQUENCY_RATIO,
-                               DynamicParameters, natural_frequency)
+                               DynamicParameters, frequency_validity, natural_frequency)
 from fish_sim.errors import FishSimError
 
 #: Table 1's ranges (the issue's default grid).
@@ -244,11 +244,8 @@ def settle_cycles(settings: dict, case: Case) -> int:
 
 def _validity(case: Case) -> dict:
     """f_n of the case's fin and f/f_n with the grid's f (the same for both joint models)."""
-    f_n = float(natural_frequency(case.parameters()))  # sqrt(k/J)/(2*pi) [Hz]
-    ratio = case.values['frequency'] / f_n
-    return {'natural_frequency_Hz': f_n, 'frequency_ratio': ratio,
-            'past_resonance': int(case.joint_model == QUASI_STATIC
-                                  and ratio > QUASI_STATIC_FREQUENCY_RATIO)}
+    return frequency_validity(case.parameters(), case.values['frequency'],
+                              case.joint_model == QUASI_STATIC)
 
 
 def thrust_per_watt(thrust: float | None, power: float | None,

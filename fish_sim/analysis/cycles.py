@@ -8,7 +8,7 @@ import numpy as np
 
 from fish_sim.analysis.loader import DYNAMIC, QUASI_STATIC, Recording
 from fish_sim.dynamics import (DYNAMIC_FIELDS, FIN_FIELDS, QUASI_STATIC_FREQUENCY_RATIO,
-                               DynamicParameters, natural_frequency)
+                               DynamicParameters, frequency_validity)
 from fish_sim.errors import FishSimError
 from fish_sim.model import SMALL_DEFLECTION_LIMIT
 
@@ -338,12 +338,7 @@ def _validity(row: dict) -> dict:
     values = DynamicParameters().as_dict()
     values.update({name: row[f'param_{name}'] for name in MODEL_PARAMETERS
                    if row[f'param_{name}'] is not None})
-    f_n = float(natural_frequency(values))  # sqrt(k/J)/(2*pi) [Hz], msg_docs/dynamics.md
-    ratio = row['frequency_Hz'] / f_n
-    # past_resonance: beyond the quasi-static limit f/f_n > 0.5, not at resonance (f/f_n = 1).
-    return {'natural_frequency_Hz': f_n, 'frequency_ratio': ratio,
-            'past_resonance': int(row['joint_model'] == QUASI_STATIC
-                                  and ratio > QUASI_STATIC_FREQUENCY_RATIO),
+    return {**frequency_validity(values, row['frequency_Hz'], row['joint_model'] == QUASI_STATIC),
             'relative_change': None}
 
 
