@@ -38,3 +38,16 @@ def assert_user_error(result: subprocess.CompletedProcess) -> None:
     assert result.returncode == 2, result.stderr
     assert len(result.stderr.strip().splitlines()) == 1, result.stderr
     assert 'Traceback' not in result.stderr
+
+
+#: One quick quasi-static case through the nodes, for the resume tests.
+SMALL_SWEEP = ['--amplitude', '0.3', '--frequency', '2.0', '--joint-stiffness', '0.2',
+               '--workers', '1', '--no-plots', '--cycles', '1']
+
+
+def finished_small_sweep(out: Path) -> tuple[list[str], str]:
+    """Run SMALL_SWEEP into `out`; returns its arguments and the sweep.csv it wrote."""
+    args = ['sweep', '--out', str(out), *SMALL_SWEEP]
+    result = fishsim(*args)
+    assert result.returncode == 0, result.stderr
+    return args, (out / 'sweep.csv').read_text()

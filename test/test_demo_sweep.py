@@ -14,7 +14,8 @@ import pytest
 
 from fish_sim.lockstep import _ros_value
 from fish_sim.model import FinParameters, cycle_statistics, simulate_cycles
-from helpers import FISHSIM, assert_png, assert_user_error, fishsim, read_csv
+from helpers import (FISHSIM, assert_png, assert_user_error, finished_small_sweep, fishsim,
+                     read_csv)
 
 
 def model_statistics(amplitude: float, frequency: float, **params) -> dict:
@@ -330,11 +331,7 @@ def test_sweep_linspace_axis_through_the_nodes(tmp_path):
 def test_sweep_resume_refuses_other_settings(tmp_path):
     """Finished cases are only reused with the settings they were run with."""
     out = tmp_path / 'sweep'
-    args = ['sweep', '--out', str(out), '--amplitude', '0.3', '--frequency', '2.0',
-            '--joint-stiffness', '0.2', '--workers', '1', '--no-plots', '--cycles', '1']
-    result = fishsim(*args)
-    assert result.returncode == 0, result.stderr
-    before = (out / 'sweep.csv').read_text()
+    args, before = finished_small_sweep(out)
     stamp = (out / 'bags' / 'case_00000' / 'case.json').stat().st_mtime_ns
     for other, named in ((['--cycles', '2'], '--cycles'),
                          (['--samples-per-cycle', '50'], '--samples-per-cycle'),

@@ -10,7 +10,8 @@ import pytest
 
 from fish_sim.dynamics import DynamicParameters, natural_frequency, simulate_dynamic
 from fish_sim.model import FinParameters, cycle_statistics, simulate_cycles
-from helpers import assert_png as assert_figure, fishsim, read_csv
+from helpers import (assert_png as assert_figure, assert_user_error, finished_small_sweep,
+                     fishsim, read_csv)
 
 GRID = ['--amplitude', '0.2,0.35', '--frequency', '0.8,1.6', '--joint-stiffness', '0.1,0.5']
 STATISTICS = ('mean_thrust_N', 'max_resistance_N', 'mean_power_W', 'max_abs_phi_rad')
@@ -200,19 +201,13 @@ def test_joint_model_axis_from_set_and_yaml_and_bad_values(tmp_path):
     for bad in (['--set', 'joint_model=wet'], ['--grid', str(bad_yaml)],
                 ['--set', 'joint_damping_ratio=-1'], ['--set', 'joint_model=0:1:3']):
         result = fishsim('sweep', '--offline', '--out', str(tmp_path / 'x'), *bad, timeout=60)
-        assert result.returncode == 2, (bad, result.stderr)
-        assert len(result.stderr.strip().splitlines()) == 1, result.stderr
-        assert 'Traceback' not in result.stderr
+        assert_user_error(result)
 
 
 def test_a_folder_of_another_grid_is_not_resumed(tmp_path):
     """Resuming checks that the finished cases are those of the grid asked for."""
     out = tmp_path / 'sweep'
-    args = ['sweep', '--out', str(out), '--amplitude', '0.3', '--frequency', '2.0',
-            '--joint-stiffness', '0.2', '--workers', '1', '--no-plots', '--cycles', '1']
-    result = fishsim(*args)
-    assert result.returncode == 0, result.stderr
-    before = (out / 'sweep.csv').read_text()
+    args, before = finished_small_sweep(out)
     result = fishsim(*args, '--joint-model', 'dynamic')
     assert result.returncode == 2
     assert 'another grid' in result.stderr and len(result.stderr.strip().splitlines()) == 1
