@@ -48,7 +48,8 @@ def _ros_value(value) -> str:
     return str(value)
 
 
-def _executable(name: str) -> str:
+def installed_executable(name: str) -> str:
+    """An installed console script: beside this Python first (the venv), then PATH."""
     candidate = Path(sys.executable).parent / name
     found = str(candidate) if candidate.exists() else shutil.which(name)
     if found is None:
@@ -93,8 +94,9 @@ class LockstepSession:
                 self._nodes['sim_node'] = SimNode()
             else:
                 for node_name, executable in NODE_EXECUTABLES.items():
-                    args = [_executable(executable), '--ros-args', '-p', 'use_sim_time:=true',
-                            '--log-level', log_level, *node_args[node_name]]
+                    args = [installed_executable(executable), '--ros-args',
+                            '-p', 'use_sim_time:=true', '--log-level', log_level,
+                            *node_args[node_name]]
                     log = open(log_dir / f'{node_name}.log', 'w') if log_dir \
                         else subprocess.DEVNULL
                     self._logs.append(log)

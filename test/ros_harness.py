@@ -6,10 +6,8 @@ uses LOCALHOST discovery, and owns an rclpy context on that domain for the test'
 from __future__ import annotations
 
 import os
-import shutil
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -20,18 +18,8 @@ from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 
 from fish_sim.domains import claim_domain
+from fish_sim.lockstep import installed_executable as executable  # noqa: F401 (tests)
 from fish_sim.ros_common import DATA_QOS
-
-
-def executable(name: str) -> str:
-    """An installed console script: beside this Python first (the venv), then PATH."""
-    candidate = Path(sys.executable).parent / name
-    if candidate.exists():
-        return str(candidate)
-    found = shutil.which(name)
-    if found is None:
-        raise FileNotFoundError(f'{name} is not installed (pip install -e . in the venv)')
-    return found
 
 
 class NodeProcess:
