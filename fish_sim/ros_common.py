@@ -23,6 +23,9 @@ DATA_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
 COMMAND_TOPIC = 'peduncle/command'
 JOINT_STATES_TOPIC = 'joint_states'
 WRENCH_TOPIC = 'fin/wrench'
+#: Latched (transient-local) rcl_interfaces/msg/ParameterEvent: each node's full parameter set at
+#: start-up and after every accepted change, so a bag started late still holds the values in force.
+NODE_PARAMETERS_TOPIC = 'node_parameters'
 
 #: [s] how long the spin loop may block before it looks at the stop-signal flag again.
 SIGNAL_POLL_PERIOD = 0.1
