@@ -28,7 +28,7 @@ from fish_sim.dynamics import (  # noqa: E402
 from fish_sim.model import FinParameters, fin_state, peduncle_kinematics, simulate_cycles  # noqa
 from fish_sim.sweep import DEFAULT_GRID  # noqa: E402
 
-#: A grid reaching DYNAMICS.md's resonances: k from 0.02 (f_n = 1.75 Hz) to 1.0 N*m/rad.
+#: A grid reaching the resonances of msg_docs/dynamics.md: k from 0.02 (f_n = 1.75 Hz) to 1.0 N*m/rad.
 SOFT_STIFFNESSES = [0.02, 0.05, 0.1, 0.2, 0.5, 1.0]
 
 
@@ -70,7 +70,7 @@ def bench_grids(repeat: int, samples: int) -> None:
 
 
 def bench_accuracy(samples: int) -> None:
-    """DYNAMICS.md's reference case at the default and at 4x the steps a cycle."""
+    """The reference case of msg_docs/dynamics.md at the default and at 4x the steps a cycle."""
     params = DynamicParameters(FinParameters(joint_stiffness=0.1))
     coarse = simulate_dynamic(params, math.pi / 9, 1.0, samples_per_cycle=samples).statistics
     fine = simulate_dynamic(params, math.pi / 9, 1.0, samples_per_cycle=4 * samples).statistics

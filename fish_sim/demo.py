@@ -19,7 +19,7 @@ from fish_sim.model import FinParameters
 FIG6_CONTROLLER = {'amplitude': math.pi / 9, 'frequency': 1.0, 'neutral_angle': 0.0}
 FIG6_SIM = {name: float(value) for name, value in asdict(FinParameters()).items()}
 
-#: DESIGN.md section 1's reference values for that case (quasi-static model), for the table.
+#: The reference values for that case (quasi-static model, msg_docs/reference.md), for the table.
 REFERENCE = {'mean_thrust_N': 4.224e-3, 'max_resistance_N': 0.19477, 'mean_power_W': 23.58e-3,
              'max_abs_phi_rad': 0.05882}
 
@@ -93,7 +93,7 @@ def _run(args: argparse.Namespace, run_dir: Path) -> int:
     controller = dict(FIG6_CONTROLLER, amplitude=args.amplitude, frequency=args.frequency,
                       rate=args.rate)
     sim = dict(FIG6_SIM, joint_stiffness=args.joint_stiffness)
-    if args.joint_model != 'quasi_static':  # DESIGN.md's reference values are quasi-static
+    if args.joint_model != 'quasi_static':  # the reference values are quasi-static
         sim['joint_model'] = args.joint_model
     domain, lock = claim_domain()
     bag_path = run_dir / 'bag'
@@ -137,7 +137,7 @@ def _print_table(summary: dict, speed: dict, run_dir: Path, reference: bool) -> 
             ('mean power', 'mean_power_W', 1e3, 'mW'),
             ('max |phi|', 'max_abs_phi_rad', 1.0, 'rad')]
     header = f'{"quantity":<16}{"value":>12}  {"unit":<5}'
-    print(header + (f'{"DESIGN.md":>12}' if reference else ''))
+    print(header + (f'{"reference":>12}' if reference else ''))
     for label, key, scale, unit in rows:
         value = summary[key]
         shown = '-' if value is None else format(value * scale, '.5g')
@@ -145,6 +145,8 @@ def _print_table(summary: dict, speed: dict, run_dir: Path, reference: bool) -> 
         if reference:
             line += f'{REFERENCE[key] * scale:>12.5g}'
         print(line)
+    if reference:
+        print('reference: msg_docs/reference.md (quasi-static model, one densely sampled cycle)')
     print(f'cycles: {summary["cycles"]}; {speed["periods"]} periods, '
           f'{speed["simulated_s"]:.2f} s simulated in {speed["wall_s"]:.2f} s wall '
           f'({speed["real_time_factor"]:.1f}x real time, {speed["hosting"]})')

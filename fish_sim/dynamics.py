@@ -1,11 +1,11 @@
-"""Dynamic fin-joint model (DYNAMICS.md): added mass, joint inertia, damping and fin rate."""
+"""Dynamic fin-joint model (msg_docs/dynamics.md): added mass, joint inertia, damping and fin rate."""
 from __future__ import annotations
 
-# Pure Python and numpy, no rclpy. Conventions as fish_sim.model (DESIGN.md section 1, REP-103):
+# Pure Python and numpy, no rclpy. Conventions as fish_sim.model (msg_docs/reference.md, REP-103):
 # SI units; theta, phi about +z; v_rel and F_D signed along e_theta (direction of increasing
 # theta); F_T along the body axis, + forward.
 #
-# The joint equation (DYNAMICS.md "Model"), a damped oscillator driven by drag and by the
+# The joint equation (msg_docs/dynamics.md "Model"), a damped oscillator driven by drag and by the
 # peduncle's motion:
 #     J*phi_ddot + c_j*phi_dot + k*phi = (b/2)*cos(phi)*F_D - G        [N*m]
 # It is the Lagrange equation in phi of a uniform plate (fin mass m plus added mass C_a*mu_a*b,
@@ -31,7 +31,7 @@ from fish_sim.model import SMALL_DEFLECTION_LIMIT, FinParameters, simulate_cycle
 #: 0.5 the deflection error of the quasi-static model exceeds a third: use the dynamic model.
 QUASI_STATIC_FREQUENCY_RATIO = 0.5
 
-#: RK4 sub-step limits (DYNAMICS.md "Numerics"): at most 1/(64*f_n), and at most
+#: RK4 sub-step limits (msg_docs/dynamics.md "Numerics"): at most 1/(64*f_n), and at most
 #: 0.5*J/c_h where c_h = 2*(b/2)^2*c*|v_rel| is the drag's own damping of phi [N*m*s/rad].
 STEPS_PER_NATURAL_PERIOD = 64
 DRAG_DAMPING_STEP_FACTOR = 0.5
@@ -70,7 +70,7 @@ def _check_number(name: str, value, minimum: float = 0.0, inclusive: bool = True
 
 @dataclass(frozen=True)
 class DynamicParameters:
-    """FinParameters plus the two dynamic ones (DYNAMICS.md): C_a and zeta."""
+    """FinParameters plus the two dynamic ones (msg_docs/dynamics.md): C_a and zeta."""
 
     fin: FinParameters = field(default_factory=FinParameters)
     added_mass_coefficient: float = 1.0  # C_a [-], >= 0: scales the flat-plate added mass
@@ -162,7 +162,7 @@ def frequency_validity(params: DynamicParameters | dict, frequency: float,
 
 def quasi_static_fold_possible(params: FinParameters | DynamicParameters | dict, amplitude,
                                frequency):
-    """k < (b/2)*c*(r*A*omega)^2 (DYNAMICS.md): somewhere in the cycle eq. (8)'s residual
+    """k < (b/2)*c*(r*A*omega)^2 (msg_docs/dynamics.md): somewhere in the cycle eq. (8)'s residual
     g(phi) = phi - beta + gamma*cos(phi)^2 has gamma = (b/2k)*c*v*|v| >= 1, so g can fold and
     plain Newton can diverge. Necessary, not sufficient, for several roots: see
     `quasi_static_multiple_roots`."""
@@ -227,7 +227,7 @@ class _Coefficients(NamedTuple):
 
 def _coefficients(values: dict, include_fin_rate: bool = True,
                   inertia_scale: float = 1.0) -> _Coefficients:
-    """DYNAMICS.md's derived constants; elementwise, so floats and arrays both work.
+    """The derived constants of msg_docs/dynamics.md; elementwise, so floats and arrays both work.
 
     inertia_scale multiplies every mass term (fin and added mass: J, S, M), the knob of the
     quasi-static limit J -> 0 (then c_j -> 0 too, as sqrt(J)).
@@ -546,7 +546,7 @@ def _drive_torque(hinge_inertia, inertia, first_moment_arm, lever_arm, cos_phi, 
     """tau_drive [N*m] about +z at the peduncle joint (massless peduncle, as the paper).
 
     Lagrange equation in theta of the kinetic energy in the module comment, with the water's
-    moment r*F_D about the joint axis (the wrench's torque.z, DESIGN.md section 2):
+    moment r*F_D about the joint axis (the wrench's torque.z, msg_docs/topics.md):
         tau = M*l^2*theta_ddot + J*(theta_ddot + phi_ddot)
               + S*l*(cos(phi)*(2*theta_ddot + phi_ddot) - sin(phi)*phi_dot*(2*theta_dot + phi_dot))
               - r*F_D

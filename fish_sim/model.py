@@ -2,7 +2,7 @@
 
 Pure Python and numpy: no rclpy here, so the physics is testable without ROS.
 
-Conventions (DESIGN.md section 1, REP-103): SI units; theta and phi are angles about +z
+Conventions (msg_docs/reference.md, REP-103): SI units; theta and phi are angles about +z
 (a positive theta swings the tail toward -y); v and F_D are signed along e_theta, the direction
 of increasing theta; F_T is along the body axis, + forward.
 
@@ -504,7 +504,7 @@ def fin_response(params: FinParameters | dict, theta, theta_dot, theta_ddot) -> 
     alpha = theta + phi  # eq. (3) [rad]
     thrust = -drag_magnitude * np.sin(alpha)  # eq. (9) [N]
     power = -resistance * velocity  # eq. (6) integrand [W]
-    # tau_drive = -r*(F_m + F_D) [N*m] about +z: the torque the drive applies (DESIGN.md 2)
+    # tau_drive = -r*(F_m + F_D) [N*m] about +z: the torque the drive applies (msg_docs/reference.md)
     drive_torque = -r * (inertia_force + resistance)
     return FinState(
         phi=phi,

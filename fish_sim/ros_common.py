@@ -15,7 +15,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-#: Reliable, keep-last 100 (DESIGN.md section 2): a recorder that falls behind for a moment
+#: Reliable, keep-last 100 (msg_docs/topics.md): a recorder that falls behind for a moment
 #: loses nothing.
 DATA_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE)
@@ -31,7 +31,7 @@ NODE_PARAMETERS_TOPIC = 'node_parameters'
 SIGNAL_POLL_PERIOD = 0.1
 
 #: Executor of the nodes: `events` (rclpy.experimental.EventsExecutor: 3-4x the message rate and
-#: half the latency of the SingleThreadedExecutor on this stack, ENVIRONMENT.md and
+#: half the latency of the SingleThreadedExecutor on this stack, msg_docs/environment.md and
 #: bench/bench_latency.py) or `single`. Its spin() hangs in the Jazzy wheels: run_node only ever
 #: calls spin_once(timeout).
 EXECUTOR_ENV = 'FISH_SIM_EXECUTOR'

@@ -60,7 +60,7 @@ STRING_AXES = {JOINT_MODEL: JOINT_MODELS}
 SIM_AXES = (*FIN_FIELDS, *DYNAMIC_FIELDS, JOINT_MODEL)
 #: Cycles run before the measured ones when --settle-cycles is not given. The quasi-static model
 #: has no memory (1 cycle covers the controller's one-period ramp to the new knobs); the joint
-#: ODE carries the previous case's state and needs its transient to decay (DYNAMICS.md: ~3
+#: ODE carries the previous case's state and needs its transient to decay (msg_docs/dynamics.md: ~3
 #: cycles for the reference case, msg_docs/dynamics.md for the sweep's measured agreement).
 DEFAULT_SETTLE_CYCLES = {QUASI_STATIC: 1, DYNAMIC: 3}
 RESULT_COLUMNS = ('mean_thrust_N', 'max_resistance_N', 'mean_power_W', 'max_abs_phi_rad',
@@ -250,7 +250,7 @@ def _validity(case: Case) -> dict:
 
 def thrust_per_watt(thrust: float | None, power: float | None,
                     damper_power: float | None) -> float | None:
-    """Mean thrust / mean drive power [N/W]: the drive delivers P_D + P_c (DYNAMICS.md; P_c = 0
+    """Mean thrust / mean drive power [N/W]: the drive delivers P_D + P_c (msg_docs/dynamics.md; P_c = 0
     in the quasi-static model, which has no damper)."""
     if thrust is None or power is None:
         return None

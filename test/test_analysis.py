@@ -33,7 +33,7 @@ T0_NS = 1_700_000_000_000_000_000
 RECEIVE_LATENCY_NS = 1_700_000
 FISHSIM = Path(sys.executable).parent / 'fishsim'
 
-# DESIGN.md section 1 reference: A = pi/9, f = 1 Hz, k = 0.1 N*m/rad, theta0 = 0.
+# The reference case of msg_docs/reference.md: A = pi/9, f = 1 Hz, k = 0.1 N*m/rad, theta0 = 0.
 REFERENCE = {'mean_thrust_N': 4.224e-3, 'max_resistance_N': 0.19477, 'mean_power_W': 23.58e-3,
              'max_abs_phi_rad': 0.05882}
 
@@ -133,7 +133,7 @@ def joint_state_cdr(ns: int, samples: Samples, i: int,
 
 
 def wrench_values(samples: Samples, i: int) -> tuple[float, float, float]:
-    """(force.x, force.y, torque.z) as sim_node publishes them (DESIGN.md section 2)."""
+    """(force.x, force.y, torque.z) as sim_node publishes them (msg_docs/topics.md)."""
     lever_arm = np.broadcast_to(samples.lever_arm, samples.t.shape)[i]
     return (float(samples.thrust[i]), float(-samples.resistance[i]),
             float(lever_arm * samples.resistance[i]))
@@ -310,7 +310,7 @@ def assert_cycle_matches_model(row: dict, amplitude: float, frequency: float, k:
     ('mcap', None), ('mcap', 'file'), ('mcap', 'message'), ('mcap', 'storage'),
     ('sqlite3', None), ('sqlite3', 'file'), ('sqlite3', 'message')])
 def test_reference_case_matches_design(tmp_path, storage, compression):
-    """200 samples per cycle, starting mid-cycle: every complete cycle has DESIGN.md's numbers."""
+    """200 samples per cycle, starting mid-cycle: every complete cycle has the reference numbers."""
     samples = sine_samples(cycles=5.6, start=0.137)
     bag = write_bag(tmp_path / 'bag', samples, storage, compression,
                     events=declaration_events(-0.2, {'amplitude': math.pi / 9, 'frequency': 1.0},

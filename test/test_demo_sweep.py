@@ -31,7 +31,7 @@ def model_statistics(amplitude: float, frequency: float, **params) -> dict:
 
 @pytest.mark.parametrize('hosting', ['processes', 'composed'])
 def test_demo_reproduces_design_reference_values(tmp_path, hosting):
-    """Fig. 6 case through the installed nodes: DESIGN.md section 1's numbers, which it prints
+    """Fig. 6 case through the installed nodes: the reference numbers (msg_docs/reference.md), which it prints
     to 4 significant digits (rel 1e-3)."""
     run_dir = tmp_path / 'demo'
     args = ['demo', '--out', str(run_dir), '--cycles', '3']
@@ -40,7 +40,7 @@ def test_demo_reproduces_design_reference_values(tmp_path, hosting):
     result = fishsim(*args)
     assert result.returncode == 0, result.stderr
     summary = json.loads((run_dir / 'analysis' / 'summary.json').read_text())
-    # DESIGN.md section 1, A = pi/9, f = 1 Hz, k = 0.1 N*m/rad.
+    # msg_docs/reference.md, A = pi/9, f = 1 Hz, k = 0.1 N*m/rad.
     reference = {'mean_thrust_N': 4.224e-3, 'max_resistance_N': 0.19477,
                  'mean_power_W': 23.58e-3, 'max_abs_phi_rad': 0.05882}
     for key, value in reference.items():

@@ -75,12 +75,12 @@ def test_joint_model_switch_at_runtime_follows_dynamic_model(ros):
         wrench = wrench_by_stamp[stamp_ns(message)].wrench
         assert wrench.force.x == pytest.approx(state.thrust, rel=1e-9, abs=1e-15)
         assert wrench.force.y == pytest.approx(-state.resistance, rel=1e-9, abs=1e-15)
-        # DESIGN.md section 2: torque.z = r*F_D, r = l + b/2, in either joint model.
+        # msg_docs/topics.md: torque.z = r*F_D, r = l + b/2, in either joint model.
         assert wrench.torque.z == pytest.approx(fin.lever_arm * state.resistance, rel=1e-9,
                                                 abs=1e-15)
         compared += 1
     assert compared > 1000
-    # After a few cycles the dynamic deflection is DYNAMICS.md's 0.0970 rad, not eq. (8)'s 0.0588.
+    # After a few cycles the dynamic deflection is msg_docs/dynamics.md's 0.0970 rad, not eq. (8)'s 0.0588.
     steady_phi = max(abs(m.position[1]) for m in after[-500:])
     assert steady_phi == pytest.approx(0.0970, rel=1e-2)
 
@@ -88,7 +88,7 @@ def test_joint_model_switch_at_runtime_follows_dynamic_model(ros):
         dict((v.key, v.value) for v in d.status[0].values).get('joint_model') == 'dynamic'
         for d in diagnostics), what='diagnostics in dynamic mode')
     values = dict((v.key, v.value) for v in diagnostics[-1].status[0].values)
-    # DYNAMICS.md: f_n = 3.91 Hz for k = 0.1 N*m/rad.
+    # msg_docs/dynamics.md: f_n = 3.91 Hz for k = 0.1 N*m/rad.
     assert float(values['natural_frequency_Hz']) == pytest.approx(3.91, rel=1e-2)
     assert float(values['drive_frequency_Hz']) == pytest.approx(1.0, rel=1e-2)
 

@@ -24,7 +24,7 @@ OUTPUT_FIELDS = ('phi', 'phi_dot', 'alpha', 'velocity', 'resistance', 'thrust', 
 
 
 def within_print(value: float, printed: float, decimals: int) -> bool:
-    """value rounds to `printed` at `decimals` (how DYNAMICS.md states its numbers)."""
+    """value rounds to `printed` at `decimals` (how msg_docs/dynamics.md states its numbers)."""
     return abs(value - printed) <= 0.5 * 10.0 ** -decimals * (1.0 + 1e-9)
 
 
@@ -43,11 +43,11 @@ def drive_stepper(fin: DynamicFin, amplitude: float, frequency: float, samples_p
 
 
 def test_derived_constants_match_dynamics_md():
-    """J_f = 2.40e-5, J_a = 1.414e-4 kg*m^2 and the natural frequencies of DYNAMICS.md."""
+    """J_f = 2.40e-5, J_a = 1.414e-4 kg*m^2 and the natural frequencies of msg_docs/dynamics.md."""
     params = DynamicParameters()
     assert within_print(params.fin_inertia * 1e5, 2.40, 2)
     assert within_print(params.added_inertia * 1e4, 1.414, 3)
-    # DYNAMICS.md says "the water is 86 %"; its own J_f and J_a give 85.5 %
+    # msg_docs/dynamics.md: J_f and J_a give "the water is 85.5 %" (86 % rounded)
     assert params.added_inertia / params.inertia == pytest.approx(
         1.414e-4 / (2.40e-5 + 1.414e-4), rel=1e-3)
     printed = {0.02: (1.75, 2), 0.05: (2.77, 2), 0.1: (3.91, 2), 0.2: (5.53, 2), 1.0: (12.4, 1)}
@@ -63,7 +63,7 @@ def test_derived_constants_match_dynamics_md():
 
 
 def test_reference_case_of_dynamics_md():
-    """A = pi/9, f = 1 Hz, k = 0.1, zeta = 0.05, C_a = 1: DYNAMICS.md's periodic steady state."""
+    """A = pi/9, f = 1 Hz, k = 0.1, zeta = 0.05, C_a = 1: the periodic steady state of msg_docs/dynamics.md."""
     params = DynamicParameters(FinParameters(joint_stiffness=0.1))
     stats = simulate_dynamic(params, math.pi / 9, 1.0).statistics
     assert bool(stats.steady)
@@ -172,7 +172,7 @@ def test_grid_equals_single_cases():
     assert grid.statistics.mean_thrust.shape == (2, 2, 2)
     assert grid.state.thrust.shape == (2, 2, 2, 100)
     assert np.all(grid.statistics.steady)
-    # Sub-steps a sample: 64 RK4 steps per natural period (DYNAMICS.md), for the grid's
+    # Sub-steps a sample: 64 RK4 steps per natural period (msg_docs/dynamics.md), for the grid's
     # stiffest fin at its slowest drive (k = 0.2 at 0.8 Hz: 64*f_n/f = 442 steps a cycle).
     stiffest = natural_frequency(DynamicParameters(FinParameters(joint_stiffness=0.2)))
     assert grid.substeps == math.ceil(64 * stiffest / (0.8 * 100))
@@ -206,7 +206,7 @@ def test_energy_balance_of_drive_torque():
 
 
 def test_fin_rate_lowers_thrust_by_two_b_over_three_r():
-    """DYNAMICS.md: to first order the (b/2)*phi_dot term lowers mean thrust by 2b/(3r)."""
+    """msg_docs/dynamics.md: to first order the (b/2)*phi_dot term lowers mean thrust by 2b/(3r)."""
     fin = FinParameters(joint_stiffness=10.0)
     with_rate = simulate_dynamic(DynamicParameters(fin), math.pi / 36, 1.0,
                                  samples_per_cycle=500)

@@ -66,7 +66,7 @@ def all_roots(beta: float, gamma: float, points: int = 200001) -> list[float]:
 
 
 def test_reference_values_of_design_section_1():
-    """DESIGN.md section 1: A = pi/9, f = 1 Hz, k = 0.1 N*m/rad, theta0 = 0, Table-1 geometry."""
+    """msg_docs/reference.md: A = pi/9, f = 1 Hz, k = 0.1 N*m/rad, theta0 = 0, Table-1 geometry."""
     _, _, state = one_cycle(math.pi / 9, 1.0, 0.1, samples=4000)
     stats = cycle_statistics(state)
     assert stats.mean_thrust == pytest.approx(4.224e-3, rel=1e-3)

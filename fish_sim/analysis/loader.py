@@ -51,7 +51,7 @@ class Recording:
     """The matched joint_states + fin/wrench samples of a bag, as arrays in SI units.
 
     Sample i is the pair of messages whose header.stamp is stamp_ns[i]; t = (stamp_ns -
-    t0_ns)*1e-9 [s]. Signs follow DESIGN.md section 2.
+    t0_ns)*1e-9 [s]. Signs follow msg_docs/reference.md.
     """
 
     path: Path
@@ -276,7 +276,7 @@ class _Layout:
                     align(8)
                 self.arrays[name] = (position, count)
                 position += 8 * count
-        # rclpy pads some messages at the end (ENVIRONMENT.md): allow up to 7 trailing bytes.
+        # rclpy pads some messages at the end (msg_docs/environment.md): allow up to 7 trailing bytes.
         self.valid = 0 <= len(raw) - position < 8
         self.padding.append((position, len(raw)))
 
@@ -511,7 +511,7 @@ def load_recording(path: str | Path, joint_states_topic: str | None = None,
 
     t0 = int(stamps[0])
     theta, phi, theta_dot, phi_dot, drive_torque, joint_torque = joints.T
-    thrust = wrench[:, 0]  # force.x = F_T [N], + forward (DESIGN.md section 2)
+    thrust = wrench[:, 0]  # force.x = F_T [N], + forward (msg_docs/topics.md)
     resistance = -wrench[:, 1]  # force.y = -F_D  =>  F_D [N] along e_theta
     parameters = _parameter_timeline(
         decode_parameter_events([item for conn in event_conns
@@ -545,7 +545,7 @@ def model_power(t: np.ndarray, parameters: dict[str, list[ParameterChange]],
                 torque_z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(dynamic?, P_D [W], P_c [W]) per sample, with the joint model and parameters in force.
 
-    quasi_static (eq. 6, DESIGN.md section 2): v = r*theta_dot, torque.z = r*F_D, so
+    quasi_static (eq. 6, msg_docs/reference.md): v = r*theta_dot, torque.z = r*F_D, so
         P_D = -F_D*v = -torque.z*theta_dot.
     dynamic (msg_docs/dynamics.md): the drag uses v_rel = r*theta_dot + (b/2)*phi_dot, so
         P_D = -F_D*v_rel = force.y*(r*theta_dot + (b/2)*phi_dot), and the joint damper takes

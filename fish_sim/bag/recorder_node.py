@@ -126,7 +126,7 @@ def record(writer: BagWriter, topics: list[str] | None, duration: float | None =
     """Run a RecorderNode until SIGINT/SIGTERM or `duration` [s], then close the bag.
 
     EventsExecutor: it delivers 9-19k msg/s against ~3k of the SingleThreadedExecutor
-    (ENVIRONMENT.md), and its spin() hangs, so it is driven by spin_once with a timeout.
+    (msg_docs/environment.md), and its spin() hangs, so it is driven by spin_once with a timeout.
     Exit code 0 on every signal: an error once a signal arrived is the shutdown itself.
     """
     stop = StopSignals()
