@@ -1,16 +1,20 @@
 # Both nodes of fish_sim on the paper's Fig. 6 case: A = pi/9, f = 1 Hz, k = 0.1 N*m/rad and the
-# Table 1 geometry (DESIGN.md sections 1-2). Every parameter each node declares is listed
-# (use_sim_time is left to the launch or command line). Doubles are written with a decimal
-# point: ROS parameters are typed, and `1` would be an integer that a double parameter rejects.
+# Table 1 geometry. Every parameter each node declares is listed (use_sim_time is left to the
+# launch or command line). Doubles are written with a decimal point: ROS parameters are typed, and
+# `1` would be an integer that a double parameter rejects.
+# The keys are wildcards (`/**/sim_node`): they match the node in any namespace, so the file
+# applies unchanged with `-r __ns:=/fish2` or the launch file's namespace argument (a plain
+# `/sim_node:` key matches only the root namespace and is silently ignored elsewhere).
 #   controller_node --ros-args --params-file config/fish.yaml
-/controller_node:
+#   sim_node --ros-args -r __ns:=/fish2 --params-file config/fish.yaml
+/**/controller_node:
   ros__parameters:
     amplitude: 0.3490658503988659  # A [rad] = pi/9, eq. (1)
     frequency: 1.0  # f [Hz], eq. (1)
     neutral_angle: 0.0  # theta0 [rad], eq. (1)
     rate: 200.0  # command rate [Hz]
     joint_name: peduncle_joint
-/sim_node:
+/**/sim_node:
   ros__parameters:
     peduncle_length: 0.1  # l [m]
     fin_length: 0.06  # b [m]

@@ -58,14 +58,22 @@ def sourced_environment(install: Path) -> dict[str, str]:
 
 def load_launch_description(launch_file: Path) -> list[dict]:
     """Run generate_launch_description() with launch/launch_ros stand-ins (not installable
-    here) that record what each Node action was given."""
+    here) that record what each action was given: a launch argument as a dict with its
+    'argument' name, a LaunchConfiguration as ('LaunchConfiguration', name)."""
     launch = types.ModuleType('launch')
     launch.LaunchDescription = lambda actions: actions
+    launch_actions = types.ModuleType('launch.actions')
+    launch_actions.DeclareLaunchArgument = lambda name, **kwargs: dict(kwargs, argument=name)
+    substitutions = types.ModuleType('launch.substitutions')
+    substitutions.LaunchConfiguration = lambda name, **kwargs: ('LaunchConfiguration', name)
+    launch.actions, launch.substitutions = launch_actions, substitutions
     launch_ros = types.ModuleType('launch_ros')
     actions = types.ModuleType('launch_ros.actions')
     actions.Node = lambda **kwargs: kwargs
     launch_ros.actions = actions
-    stand_ins = {'launch': launch, 'launch_ros': launch_ros, 'launch_ros.actions': actions}
+    stand_ins = {'launch': launch, 'launch.actions': launch_actions,
+                 'launch.substitutions': substitutions, 'launch_ros': launch_ros,
+                 'launch_ros.actions': actions}
     saved = {name: sys.modules.get(name) for name in stand_ins}
     sys.modules.update(stand_ins)
     try:
@@ -107,15 +115,24 @@ def test_colcon_build_installs_runnable_nodes(ros, tmp_path, monkeypatch):
         timeout=60)
     assert Path(where.stdout.strip()).is_relative_to(install), where.stdout + where.stderr
 
-    # The installed launch file starts both nodes with the installed config.
-    nodes = load_launch_description(share / 'launch' / 'fish.launch.py')
+    # The installed launch file starts both nodes with the installed config (by default), in
+    # the namespace and on the clock its arguments say.
+    actions = load_launch_description(share / 'launch' / 'fish.launch.py')
+    arguments = {a['argument']: a for a in actions if 'argument' in a}
+    nodes = [a for a in actions if 'executable' in a]
     config = share / 'config' / 'fish.yaml'
-    node_names = {name.lstrip('/') for name in yaml.safe_load(config.read_text())}
+    assert set(arguments) == {'namespace', 'use_sim_time', 'params_file'}
+    assert Path(arguments['params_file']['default_value']) == config
+    assert arguments['namespace']['default_value'] == ''
+    assert arguments['use_sim_time']['default_value'] == 'false'
+    node_names = {key.rsplit('/', 1)[-1] for key in yaml.safe_load(config.read_text())}
     assert {node['name'] for node in nodes} == node_names == {'controller_node', 'sim_node'}
     for node in nodes:
         assert node['package'] == 'fish_sim'
         assert os.access(prefix / 'lib' / 'fish_sim' / node['executable'], os.X_OK)
-        assert [Path(p) for p in node['parameters']] == [config]
+        assert node['namespace'] == ('LaunchConfiguration', 'namespace')
+        assert node['parameters'] == [('LaunchConfiguration', 'params_file'),
+                                      {'use_sim_time': ('LaunchConfiguration', 'use_sim_time')}]
 
     sim = ros.start_command(
         [str(prefix / 'lib' / 'fish_sim' / 'sim_node'), '--ros-args', '--params-file',

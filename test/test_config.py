@@ -1,4 +1,5 @@
-"""config/fish.yaml: both nodes start with it and hold exactly its values; bad files fail."""
+"""config/fish.yaml: it lists every parameter each node declares, its keys reach both nodes in
+any namespace, and bad files fail with one line."""
 from __future__ import annotations
 
 import math
@@ -10,23 +11,59 @@ from pathlib import Path
 import pytest
 import yaml
 
-from ros_harness import executable
+from ros_harness import RosHarness, executable
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / 'config' / 'fish.yaml'
+NODES = ('controller_node', 'sim_node')
 #: Declared by rclpy itself; left to the launch file or command line.
 RCLPY_PARAMETERS = {'use_sim_time', 'start_type_description_service'}
+#: Parameters whose other values are a closed set of names (any other string is refused).
+OTHER_CHOICE = {'joint_model': 'dynamic'}
 
 
-def node_parameters() -> dict[str, dict]:
-    """node name -> its ros__parameters in config/fish.yaml."""
-    return {name.lstrip('/'): section['ros__parameters']
-            for name, section in yaml.safe_load(CONFIG.read_text()).items()}
+def shipped() -> dict[str, tuple[str, dict]]:
+    """node name -> (its key in config/fish.yaml, its ros__parameters there)."""
+    return {key.rsplit('/', 1)[-1]: (key, section['ros__parameters'])
+            for key, section in yaml.safe_load(CONFIG.read_text()).items()}
+
+
+@pytest.fixture(scope='module')
+def defaults(tmp_path_factory) -> dict[str, dict]:
+    """node name -> {parameter: value} as each node declares it, started without arguments
+    (rclpy's own parameters left out)."""
+    ros = RosHarness(tmp_path_factory.mktemp('defaults'))
+    try:
+        procs = {name: ros.start(name) for name in NODES}
+        declared = {}
+        for name in NODES:
+            names = sorted(set(ros.list_parameters(f'/{name}', timeout=20.0)) - RCLPY_PARAMETERS)
+            declared[name] = ros.get_parameters(f'/{name}', names)
+        for name, proc in procs.items():
+            assert proc.stop(signal.SIGINT) == 0, proc.log()
+    finally:
+        ros.close()
+    return declared
+
+
+def other_value(name: str, default):
+    """A valid value of the parameter's type that differs from its default."""
+    if name in OTHER_CHOICE:
+        return OTHER_CHOICE[name]
+    if isinstance(default, bool):
+        return not default
+    if isinstance(default, float):  # every double range of both nodes holds this (> 0 or 0.01)
+        return default * 1.25 + 0.01
+    if isinstance(default, int):
+        return default + 1
+    if isinstance(default, str):
+        return f'{default}_2'
+    raise AssertionError(f'no other value for {name} = {default!r}: extend other_value()')
 
 
 def test_config_is_the_fig6_case():
-    """A = pi/9, f = 1 Hz, k = 0.1 N*m/rad, Table-1 geometry (DESIGN.md section 1)."""
-    config = node_parameters()
+    """A = pi/9, f = 1 Hz, k = 0.1 N*m/rad, Table-1 geometry."""
+    config = {name: values for name, (_, values) in shipped().items()}
     assert config['controller_node']['amplitude'] == math.pi / 9
     assert config['controller_node']['frequency'] == 1.0
     assert config['sim_node']['joint_stiffness'] == 0.1
@@ -35,16 +72,37 @@ def test_config_is_the_fig6_case():
     assert {name: config['sim_node'][name] for name in table1} == table1
 
 
-def test_nodes_read_every_parameter_of_the_config(ros):
-    """Each node declares exactly the file's parameters and holds its values after startup."""
-    config = node_parameters()
-    procs = {name: ros.start(name, '--params-file', str(CONFIG)) for name in config}
-    for name, values in config.items():
-        declared = set(ros.list_parameters(f'/{name}')) - RCLPY_PARAMETERS
-        assert declared == set(values), name
-        held = ros.get_parameters(f'/{name}', sorted(values))
-        for key, value in values.items():  # types too: 1.0 must stay a double
-            assert held[key] == value and type(held[key]) is type(value), (name, key)
+def test_config_lists_every_declared_parameter_with_wildcard_keys(defaults):
+    """Each section holds exactly the node's declared parameters, typed as declared (1.0, not
+    1, for a double), under a key that matches the node in any namespace."""
+    config = shipped()
+    assert set(config) == set(NODES)
+    for name, (key, values) in config.items():
+        assert key == f'/**/{name}', key
+        assert set(values) == set(defaults[name]), name
+        for parameter, value in values.items():
+            assert type(value) is type(defaults[name][parameter]), (name, parameter)
+
+
+@pytest.mark.parametrize('namespace', ['', '/fish2'])
+def test_nodes_hold_every_value_under_the_shipped_keys(ros, tmp_path, defaults, namespace):
+    """config/fish.yaml's keys with every value changed from the node's default: both nodes
+    hold each of the file's values, types too, in the root namespace and under -r __ns."""
+    document, changed = {}, {}
+    for name, (key, _) in shipped().items():
+        changed[name] = {p: other_value(p, v) for p, v in defaults[name].items()}
+        document[key] = {'ros__parameters': changed[name]}
+    params_file = tmp_path / 'changed.yaml'
+    params_file.write_text(yaml.safe_dump(document))
+    ros_args = ['-r', f'__ns:={namespace}'] if namespace else []
+    procs = {name: ros.start(name, *ros_args, '--params-file', str(params_file))
+             for name in changed}
+    for name, values in changed.items():
+        held = ros.get_parameters(f'{namespace}/{name}', sorted(values), timeout=20.0)
+        for parameter, value in values.items():
+            assert value != defaults[name][parameter], (name, parameter)
+            assert held[parameter] == value and type(held[parameter]) is type(value), (
+                name, parameter, held[parameter], value)
     for name, proc in procs.items():
         assert proc.stop(signal.SIGINT) == 0, proc.log()
 
@@ -58,7 +116,7 @@ def test_nodes_read_every_parameter_of_the_config(ros):
 def test_bad_params_file_fails_with_one_line(ros, tmp_path, node, section):
     """The node exits 2 with one 'error: cannot start:' line naming the parameter."""
     bad = tmp_path / 'bad.yaml'
-    bad.write_text(yaml.safe_dump({f'/{node}': {'ros__parameters': section}}))
+    bad.write_text(yaml.safe_dump({f'/**/{node}': {'ros__parameters': section}}))
     result = subprocess.run([executable(node), '--ros-args', '--params-file', str(bad)],
                             env=ros.env, capture_output=True, text=True, timeout=60)
     assert result.returncode == 2, result.stderr
