@@ -28,7 +28,7 @@ from fish_sim.dynamics import (  # noqa: E402
 from fish_sim.model import FinParameters, fin_state, peduncle_kinematics, simulate_cycles  # noqa
 from fish_sim.sweep import DEFAULT_GRID  # noqa: E402
 
-#: A grid reaching the resonances of msg_docs/dynamics.md: k from 0.02 (f_n = 1.75 Hz) to 1.0 N*m/rad.
+#: A grid reaching the resonances (msg_docs/dynamics.md): k 0.02 (f_n = 1.75 Hz) to 1.0 N*m/rad.
 SOFT_STIFFNESSES = [0.02, 0.05, 0.1, 0.2, 0.5, 1.0]
 
 

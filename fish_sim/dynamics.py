@@ -1,4 +1,4 @@
-"""Dynamic fin-joint model (msg_docs/dynamics.md): added mass, joint inertia, damping and fin rate."""
+"""Dynamic fin-joint model (msg_docs/dynamics.md): added mass, inertia, damping and fin rate."""
 from __future__ import annotations
 
 # Pure Python and numpy, no rclpy. Conventions as fish_sim.model (msg_docs/reference.md, REP-103):

@@ -104,8 +104,9 @@ class LockstepSession:
                         args, env=env, stdin=subprocess.DEVNULL, stdout=log,
                         stderr=subprocess.STDOUT))
             self.recorder = LockstepNode()
-            # EventsExecutor: ~3x the steps/s of SingleThreadedExecutor here (msg_docs/environment.md);
-            # only its spin() hangs, and this module drives it with spin_once(timeout) alone.
+            # EventsExecutor: ~3x the steps/s of SingleThreadedExecutor here
+            # (msg_docs/environment.md); only its spin() hangs, and this module drives it with
+            # spin_once(timeout) alone.
             self.executor = EventsExecutor()
             for node in (*self._nodes.values(), self.recorder):
                 self.executor.add_node(node)

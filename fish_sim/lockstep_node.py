@@ -1,10 +1,10 @@
 """lockstep recorder: drives `/clock` one control period at a time and records every message.
 
 Used by `fishsim demo` and `fishsim sweep`. With `use_sim_time` the controller's timer fires
-once per `/clock` update and missed periods are dropped (msg_docs/environment.md), so a free-running clock
-loses samples. Here the clock advances by exactly one command period only after the sim's outputs
-for the previous period arrived: every period is computed and recorded, none dropped, and a run
-gives the same numbers every time, as fast as the nodes answer.
+once per `/clock` update and missed periods are dropped (msg_docs/environment.md), so a
+free-running clock loses samples. Here the clock advances by exactly one command period only
+after the sim's outputs for the previous period arrived: every period is computed and recorded,
+none dropped, and a run gives the same numbers every time, as fast as the nodes answer.
 """
 from __future__ import annotations
 

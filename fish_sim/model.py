@@ -504,7 +504,7 @@ def fin_response(params: FinParameters | dict, theta, theta_dot, theta_ddot) -> 
     alpha = theta + phi  # eq. (3) [rad]
     thrust = -drag_magnitude * np.sin(alpha)  # eq. (9) [N]
     power = -resistance * velocity  # eq. (6) integrand [W]
-    # tau_drive = -r*(F_m + F_D) [N*m] about +z: the torque the drive applies (msg_docs/reference.md)
+    # tau_drive = -r*(F_m + F_D) [N*m] about +z: the drive's torque (msg_docs/reference.md)
     drive_torque = -r * (inertia_force + resistance)
     return FinState(
         phi=phi,

@@ -250,8 +250,8 @@ def _validity(case: Case) -> dict:
 
 def thrust_per_watt(thrust: float | None, power: float | None,
                     damper_power: float | None) -> float | None:
-    """Mean thrust / mean drive power [N/W]: the drive delivers P_D + P_c (msg_docs/dynamics.md; P_c = 0
-    in the quasi-static model, which has no damper)."""
+    """Mean thrust / mean drive power [N/W]: the drive delivers P_D + P_c (msg_docs/dynamics.md;
+    P_c = 0 in the quasi-static model, which has no damper)."""
     if thrust is None or power is None:
         return None
     drive = power + (damper_power or 0.0)

@@ -310,7 +310,7 @@ def assert_cycle_matches_model(row: dict, amplitude: float, frequency: float, k:
     ('mcap', None), ('mcap', 'file'), ('mcap', 'message'), ('mcap', 'storage'),
     ('sqlite3', None), ('sqlite3', 'file'), ('sqlite3', 'message')])
 def test_reference_case_matches_design(tmp_path, storage, compression):
-    """200 samples per cycle, starting mid-cycle: every complete cycle has the reference numbers."""
+    """200 samples per cycle, starting mid-cycle: every complete cycle has the reference values."""
     samples = sine_samples(cycles=5.6, start=0.137)
     bag = write_bag(tmp_path / 'bag', samples, storage, compression,
                     events=declaration_events(-0.2, {'amplitude': math.pi / 9, 'frequency': 1.0},

@@ -31,8 +31,8 @@ def model_statistics(amplitude: float, frequency: float, **params) -> dict:
 
 @pytest.mark.parametrize('hosting', ['processes', 'composed'])
 def test_demo_reproduces_design_reference_values(tmp_path, hosting):
-    """Fig. 6 case through the installed nodes: the reference numbers (msg_docs/reference.md), which it prints
-    to 4 significant digits (rel 1e-3)."""
+    """Fig. 6 case through the installed nodes: the reference numbers (msg_docs/reference.md),
+    which it prints to 4 significant digits (rel 1e-3)."""
     run_dir = tmp_path / 'demo'
     args = ['demo', '--out', str(run_dir), '--cycles', '3']
     if hosting == 'composed':

@@ -80,7 +80,8 @@ def test_joint_model_switch_at_runtime_follows_dynamic_model(ros):
                                                 abs=1e-15)
         compared += 1
     assert compared > 1000
-    # After a few cycles the dynamic deflection is msg_docs/dynamics.md's 0.0970 rad, not eq. (8)'s 0.0588.
+    # After a few cycles the dynamic deflection is 0.0970 rad (msg_docs/dynamics.md), not eq. (8)'s
+    # 0.0588.
     steady_phi = max(abs(m.position[1]) for m in after[-500:])
     assert steady_phi == pytest.approx(0.0970, rel=1e-2)
 

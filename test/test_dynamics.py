@@ -63,7 +63,7 @@ def test_derived_constants_match_dynamics_md():
 
 
 def test_reference_case_of_dynamics_md():
-    """A = pi/9, f = 1 Hz, k = 0.1, zeta = 0.05, C_a = 1: the periodic steady state of msg_docs/dynamics.md."""
+    """A = pi/9, f = 1 Hz, k = 0.1, zeta = 0.05, C_a = 1: msg_docs/dynamics.md's steady state."""
     params = DynamicParameters(FinParameters(joint_stiffness=0.1))
     stats = simulate_dynamic(params, math.pi / 9, 1.0).statistics
     assert bool(stats.steady)
@@ -206,7 +206,7 @@ def test_energy_balance_of_drive_torque():
 
 
 def test_fin_rate_lowers_thrust_by_two_b_over_three_r():
-    """msg_docs/dynamics.md: to first order the (b/2)*phi_dot term lowers mean thrust by 2b/(3r)."""
+    """To first order the (b/2)*phi_dot term lowers mean thrust by 2b/(3r), msg_docs/dynamics.md"""
     fin = FinParameters(joint_stiffness=10.0)
     with_rate = simulate_dynamic(DynamicParameters(fin), math.pi / 36, 1.0,
                                  samples_per_cycle=500)

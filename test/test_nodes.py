@@ -48,7 +48,7 @@ def by_stamp(messages: list) -> dict[int, object]:
 
 def assert_outputs_match(params: FinParameters, theta: float, theta_dot: float,
                          theta_ddot: float, joints: JointState, wrench: WrenchStamped) -> None:
-    """joint_states and fin/wrench are the model's eqs. 2-9 for this sample (msg_docs/topics.md)."""
+    """joint_states and fin/wrench are the model's eqs. 2-9 for this sample (msg_docs/topics.md)"""
     expected = fin_state(params, theta, theta_dot, theta_ddot)
     approx = {'rel': REL, 'abs': 1e-15}
     assert list(joints.name) == ['peduncle_joint', 'caudal_fin_joint']

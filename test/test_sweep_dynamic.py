@@ -109,8 +109,8 @@ def test_both_models_through_the_nodes_match_the_models(tmp_path):
             assert float(row[key]) == pytest.approx(expected[key], rel=rtol), (key, row)
     assert len(physical) == 8
     assert all(models == {'quasi_static', 'dynamic'} for models in physical.values())
-    # The two models differ by far more than the tolerances (msg_docs/dynamics.md: the fin rate alone
-    # takes ~30 % of the thrust, resonance adds some back), so the comparison above tells
+    # The two models differ by far more than the tolerances (msg_docs/dynamics.md: the fin rate
+    # alone takes ~30 % of the thrust, resonance adds some back), so the comparison above tells
     # them apart.
     by_model = {(r['amplitude'], r['frequency'], r['joint_stiffness'], r['joint_model']): r
                 for r in rows}

@@ -276,7 +276,7 @@ class _Layout:
                     align(8)
                 self.arrays[name] = (position, count)
                 position += 8 * count
-        # rclpy pads some messages at the end (msg_docs/environment.md): allow up to 7 trailing bytes.
+        # rclpy pads some messages at the end (msg_docs/environment.md): allow <= 7 trailing bytes.
         self.valid = 0 <= len(raw) - position < 8
         self.padding.append((position, len(raw)))
 
