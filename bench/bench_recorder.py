@@ -1,11 +1,13 @@
 """Recorder ceiling and 1 kHz controller -> sim -> recorder loss, beside raw rosbags write speed.
 
-Run: /tmp/venv/bin/python bench/bench_recorder.py [--long 60]. Prints a table; asserts nothing.
+Run: .venv/bin/python bench/bench_recorder.py [--long 60]. Prints a table; asserts nothing.
+The bags go to a fresh temporary directory, removed at the end.
 """
 from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import signal
 import sys
 import tempfile
@@ -130,7 +132,8 @@ def main() -> None:
     parser.add_argument('--step', type=float, default=3.0, help='seconds per ceiling step')
     args = parser.parse_args()
     work = Path(tempfile.mkdtemp(prefix='bench_recorder_'))
-    print(f'work dir {work}; {os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}')
+    print(f'bags in a temporary directory; {os.cpu_count()} cores, '
+          f'load {os.getloadavg()[0]:.1f}')
     print('\n| writer | storage | msg/s |\n|---|---|---|')
     for storage in ('mcap', 'sqlite3'):
         rosbags_rate, ours = raw_write_rate(work, storage)
@@ -153,6 +156,7 @@ def main() -> None:
                       f'| {key} | {value} |', flush=True)
     finally:
         ros.close()
+        shutil.rmtree(work, ignore_errors=True)
 
 
 if __name__ == '__main__':
