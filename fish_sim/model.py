@@ -32,7 +32,7 @@ import numpy as np
 #: flagged, not hidden.
 SMALL_DEFLECTION_LIMIT = 0.35
 
-#: Newton stops when the step is below this [rad] (the issue's convergence criterion).
+#: Newton stops when the step is below this [rad] (msg_docs/reference.md, eq. 8).
 PHI_TOLERANCE = 1e-12
 
 #: Safeguarded Newton on a monotone bracket converges in < 10 steps; bisection alone would

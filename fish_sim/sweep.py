@@ -38,7 +38,7 @@ from fish_sim.dynamics import (DYNAMIC_FIELDS, FIN_FIELDS, QUASI_STATIC_FREQUENC
                                DynamicParameters, frequency_validity, natural_frequency)
 from fish_sim.errors import FishSimError
 
-#: Table 1's ranges (the issue's default grid).
+#: Table 1's ranges: the default grid.
 DEFAULT_GRID = {
     'amplitude': [math.pi / 18, math.pi / 9, math.pi / 6, 2 * math.pi / 9],
     'frequency': [0.4, 0.8, 1.2, 1.6, 2.0],

@@ -1,4 +1,4 @@
-"""The issue's default grid (Table 1: 4 A x 5 f x 6 k) through the real nodes: the paper's trends
+"""The default grid (Table 1: 4 A x 5 f x 6 k) through the real nodes: the paper's trends
 hold in its sweep.csv."""
 from __future__ import annotations
 
