@@ -5,6 +5,7 @@ import argparse
 import importlib
 import sys
 
+from fish_sim import ros_args
 from fish_sim.errors import FishSimError
 
 #: subcommand -> (module with add_arguments(parser) and run(args) -> int, one-line help)
@@ -17,11 +18,25 @@ COMMANDS = {
 }
 
 
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Every option's help ends with its default, unless the help says it already or there is
+    none to show: None (the help says in words what happens) or an off flag."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        if action.default is None or action.default is False:
+            return action.help or ''
+        if 'default:' in (action.help or ''):
+            return action.help
+        return super()._get_help_string(action)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog='fishsim', description=__doc__)
+    parser = argparse.ArgumentParser(prog='fishsim', description=__doc__,
+                                     formatter_class=HelpFormatter)
     subparsers = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
     for name, (module_name, help_text) in COMMANDS.items():
-        sub = subparsers.add_parser(name, help=help_text, description=help_text)
+        sub = subparsers.add_parser(name, help=help_text, description=help_text,
+                                    formatter_class=HelpFormatter)
         module = importlib.import_module(module_name)  # a broken install fails here, loudly
         module.add_arguments(sub)
         sub.set_defaults(run=module.run)
@@ -30,7 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    # `--ros-args ... --` may sit anywhere, as for a ROS node; the record/play option that
+    # takes them reads the rest of the line, so the sections go to the end.
+    args = parser.parse_args(ros_args.to_the_end(sys.argv[1:] if argv is None else list(argv)))
     try:
         code = args.run(args)
     except FishSimError as error:

@@ -33,16 +33,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='run folder to create (default: runs/demo_<date-time>)')
     parser.add_argument('--cycles', type=int, default=4, help='oscillation cycles to run')
     parser.add_argument('--amplitude', type=float, default=FIG6_CONTROLLER['amplitude'],
-                        help='A [rad] (default pi/9)')
+                        help='A [rad] (default: pi/9 = %(default).4f)')
     parser.add_argument('--frequency', type=float, default=FIG6_CONTROLLER['frequency'],
-                        help='f [Hz] (default 1)')
+                        help='f [Hz]')
     parser.add_argument('--joint-stiffness', type=float, default=FIG6_SIM['joint_stiffness'],
-                        help='k [N*m/rad] (default 0.1)')
+                        help='k [N*m/rad]')
     parser.add_argument('--joint-model', choices=('quasi_static', 'dynamic'),
                         default='quasi_static',
                         help="sim_node's fin-joint model (default: %(default)s)")
     parser.add_argument('--rate', type=float, default=200.0, help='command rate [Hz]')
-    parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
+    parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap',
+                        help='storage format of the run\'s bag')
     parser.add_argument('--composed', action='store_true',
                         help='host both nodes in this process (faster) instead of running the '
                              'installed executables as subprocesses')

@@ -129,19 +129,41 @@ def parse_axis(text: str) -> tuple[str, list]:
     return name, _axis_values(name, values.split(','), '--set')
 
 
+def read_grid_file(path: Path) -> dict:
+    """The axes of a --grid YAML file; FishSimError with one line saying what is wrong."""
+    import yaml
+    try:
+        loaded = yaml.safe_load(Path(path).read_text())
+    except OSError as error:
+        raise FishSimError(f'cannot read grid file {path}: {error.strerror or error}') from None
+    except yaml.YAMLError as error:
+        # PyYAML's message spans several lines (context, the line quoted, a caret).
+        mark = getattr(error, 'problem_mark', None)
+        where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
+        problem = getattr(error, 'problem', None) or str(error).splitlines()[0]
+        raise FishSimError(f'grid file {path} is not valid YAML{where}: {problem}') from None
+    if not isinstance(loaded, dict):
+        got = 'an empty file' if loaded is None else f'a {type(loaded).__name__}'
+        raise FishSimError(f'grid file {path}: expected a mapping of parameter -> list of '
+                           f'values, got {got}')
+    axes = {}
+    for name, values in loaded.items():
+        name = str(name)
+        if name not in CONTROLLER_AXES and name not in SIM_AXES:
+            raise FishSimError(f'grid file {path}: unknown sweep parameter {name!r} '
+                               f'(controller: {", ".join(CONTROLLER_AXES)}; sim: '
+                               f'{", ".join(SIM_AXES)})')
+        if isinstance(values, dict):
+            raise FishSimError(f'grid file {path}: {name} must be a value or a list of values')
+        values = values if isinstance(values, list) else [values]
+        axes[name] = _axis_values(name, values, f'grid file {path}')
+    return axes
+
+
 def build_grid(args: argparse.Namespace) -> dict:
     grid = dict(DEFAULT_GRID)
     if args.grid is not None:
-        import yaml
-        try:
-            loaded = yaml.safe_load(Path(args.grid).read_text())
-        except (OSError, yaml.YAMLError) as error:
-            raise FishSimError(f'cannot read grid file {args.grid}: {error}') from None
-        if not isinstance(loaded, dict):
-            raise FishSimError(f'{args.grid}: expected a mapping of parameter -> list of values')
-        for name, values in loaded.items():
-            values = values if isinstance(values, list) else [values]
-            grid[str(name)] = _axis_values(str(name), values, str(args.grid))
+        grid.update(read_grid_file(args.grid))
     for name, option in (('amplitude', args.amplitude), ('frequency', args.frequency),
                          ('joint_stiffness', args.joint_stiffness)):
         if option is not None:
@@ -360,16 +382,31 @@ def number_list(text: str) -> list[float]:
             f'{text!r} is not comma-separated numbers, e.g. 0.4,0.8') from None
 
 
+def _default_values(axis: str) -> str:
+    """The default grid's values of `axis`, for the help."""
+    return ','.join(f'{value:.4g}' for value in DEFAULT_GRID[axis])
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('-o', '--out', type=Path, default=Path('runs/sweep'),
                         help='sweep folder (created; an existing one is resumed)')
-    parser.add_argument('--amplitude', type=number_list, help='A values [rad], comma separated')
-    parser.add_argument('--frequency', type=number_list, help='f values [Hz], comma separated')
-    parser.add_argument('--joint-stiffness', type=number_list, help='k values [N*m/rad]')
+    parser.add_argument('--amplitude', type=number_list,
+                        help='A values [rad], comma separated (default: '
+                             f'{_default_values("amplitude")})')
+    parser.add_argument('--frequency', type=number_list,
+                        help='f values [Hz], comma separated (default: '
+                             f'{_default_values("frequency")})')
+    parser.add_argument('--joint-stiffness', type=number_list,
+                        help='k values [N*m/rad], comma separated (default: '
+                             f'{_default_values("joint_stiffness")})')
     parser.add_argument('--set', action='append', metavar='NAME=V1,V2|START:STOP:N',
-                        help='another grid axis: any controller knob or sim_node parameter')
-    parser.add_argument('--grid', type=Path, help='YAML file: parameter -> list of values')
-    parser.add_argument('--workers', type=int, default=os.cpu_count() or 1)
+                        help='another grid axis: any controller knob or sim_node parameter; '
+                             'repeatable (default: none)')
+    parser.add_argument('--grid', type=Path,
+                        help='YAML file: a mapping of parameter -> list of values; the axis '
+                             'options override its axes (default: none)')
+    parser.add_argument('--workers', type=int, default=os.cpu_count() or 1,
+                        help='cases run at once (default: the number of CPUs, %(default)s)')
     parser.add_argument('--joint-model', choices=(*JOINT_MODELS, 'both'), default=None,
                         help="sim_node's fin-joint model; both: every case through each "
                              '(default: quasi_static, or the grid file\'s joint_model)')
@@ -380,13 +417,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--cycles', type=int, default=3, help='measured cycles per case')
     parser.add_argument('--samples-per-cycle', type=int, default=100,
                         help='commands per cycle (controller rate = this x f)')
-    parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap')
+    parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap',
+                        help='storage format of each case\'s bag')
     parser.add_argument('--processes', action='store_true',
                         help='run the installed node executables as subprocesses per worker '
                              '(slower) instead of composing them in the worker process')
     parser.add_argument('--offline', action='store_true',
                         help='the vectorised model only, no ROS (grids of millions of cases)')
-    parser.add_argument('--no-plots', action='store_true')
+    parser.add_argument('--no-plots', action='store_true',
+                        help='write the CSV and JSON only, no figures')
 
 
 def run(args: argparse.Namespace) -> int:

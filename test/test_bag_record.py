@@ -369,7 +369,9 @@ def test_existing_output_refused_and_default_name(ros, tmp_path):
 
     work = tmp_path / 'cwd'
     work.mkdir()
-    result = fishsim(ros, 'record', '--duration', '1', cwd=work)
+    # -d counts from the first subscription; /parameter_events alone has one at once (every
+    # node offers it, the recorder too).
+    result = fishsim(ros, 'record', '--duration', '1', '/parameter_events', cwd=work)
     assert result.returncode == 0, result.stderr
     [bag] = list(work.iterdir())
     assert re.fullmatch(r'rosbag2_\d{4}_\d{2}_\d{2}-\d{2}_\d{2}_\d{2}', bag.name)

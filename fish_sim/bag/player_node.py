@@ -8,6 +8,7 @@ from pathlib import Path
 
 import rclpy
 from rclpy.duration import Duration
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -62,6 +63,7 @@ class PlayOptions:
     wait_for_subscribers: float = 2.0  # [s] at most, before starting
     min_subscribers: int = 1  # per played topic, to wait for
     delay: float = 0.0  # [s] after the wait
+    init_args: list[str] = field(default_factory=list)  # of rclpy.init: ros_args.init_args()
 
 
 def open_bag(path) -> Reader:
@@ -123,8 +125,11 @@ class Player:
         """Publish until the end (or forever with loop) or SIGINT/SIGTERM; returns 0."""
         stop = StopSignals()
         try:
-            rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
-            node = Node('fishsim_player')
+            rclpy.init(args=self.options.init_args, signal_handler_options=SignalHandlerOptions.NO)
+            try:
+                node = Node('fishsim_player')
+            except ParameterException as error:  # e.g. -p use_sim_time:=1 (not a bool)
+                raise FishSimError(f'bad --ros-args: {error}') from None
             try:
                 self._play(node, stop)
             finally:

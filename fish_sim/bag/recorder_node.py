@@ -3,11 +3,13 @@ from __future__ import annotations
 
 import importlib
 import time
+from typing import Callable
 
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -15,12 +17,18 @@ from rclpy.signals import SignalHandlerOptions
 
 from fish_sim.bag.writer import BagWriter
 from fish_sim.errors import FishSimError
-from fish_sim.ros_common import (COMMAND_TOPIC, JOINT_STATES_TOPIC, WRENCH_TOPIC,
-                                 StopSignals, shut_down)
+from fish_sim.ros_common import (COMMAND_TOPIC, JOINT_STATES_TOPIC, NODE_PARAMETERS_TOPIC,
+                                 WRENCH_TOPIC, StopSignals, shut_down)
 
-#: What `fishsim record` records without topic arguments: the project's data topics and
-#: /parameter_events, so that every parameter change is in the bag beside the data it changed.
-DEFAULT_TOPICS = (COMMAND_TOPIC, JOINT_STATES_TOPIC, WRENCH_TOPIC, '/parameter_events')
+#: What `fishsim record` records without topic arguments: the project's data topics, the nodes'
+#: latched parameter sets and /parameter_events (the values in force and every change, beside the
+#: data they changed), and /diagnostics. Relative names resolve in the recorder's namespace.
+DEFAULT_TOPICS = (COMMAND_TOPIC, JOINT_STATES_TOPIC, WRENCH_TOPIC, NODE_PARAMETERS_TOPIC,
+                  '/parameter_events', '/diagnostics')
+
+#: Topics every node offers (rclpy creates their publishers): a publisher on them says nothing
+#: about the recorded nodes having started, so they do not start the clock of --duration.
+EVERY_NODES_TOPICS = frozenset({'/parameter_events', '/rosout'})
 
 #: Subscription depth: a reader this deep holds 1 s of all three topics at 1 kHz, so a slow
 #: moment of the recorder never drops a sample that reached it.
@@ -59,17 +67,29 @@ class RecorderNode(Node):
 
     Topics are found by polling the graph, so those that appear later are recorded too. The
     subscription's callback writes the wire bytes with the node clock's time (sim time with
-    use_sim_time), nothing is deserialized.
+    use_sim_time), nothing is deserialized. Created first (its ROS arguments may be refused),
+    then start(writer) begins the recording.
     """
 
-    def __init__(self, writer: BagWriter, topics: list[str] | None,
-                 use_sim_time: bool = False) -> None:
-        super().__init__('fishsim_recorder', parameter_overrides=[
-            Parameter('use_sim_time', value=use_sim_time)])
-        self._writer = writer
+    def __init__(self, topics: list[str] | None, use_sim_time: bool = False) -> None:
+        # Only the flag overrides: otherwise `-p use_sim_time:=true` of --ros-args decides.
+        overrides = [Parameter('use_sim_time', value=True)] if use_sim_time else []
+        try:
+            super().__init__('fishsim_recorder', parameter_overrides=overrides)
+        except ParameterException as error:
+            raise FishSimError(f'bad --ros-args: {error}') from None
+        self._writer: BagWriter | None = None
         self._wanted = None if topics is None else {self.resolve_topic_name(t) for t in topics}
+        # Only topics every node offers were asked for: then they do start the clock.
+        self.clock_exempt_topics = EVERY_NODES_TOPICS if self._wanted is None or (
+            self._wanted - EVERY_NODES_TOPICS) else frozenset()
         self._subscriptions_by_topic = {}
         self._skipped: set[str] = set()
+        #: time.monotonic() of the first subscription on a recorded system's topic, or None.
+        self.recording_since: float | None = None
+
+    def start(self, writer: BagWriter) -> None:
+        self._writer = writer
         # Steady timers: with use_sim_time a stopped /clock must not stop discovery or flushing.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(POLL_PERIOD, self.on_poll, clock=steady)
@@ -118,27 +138,39 @@ class RecorderNode(Node):
 
         self._subscriptions_by_topic[topic] = self.create_subscription(
             cls, topic, on_message, subscription_qos(offered), raw=True)
+        if self.recording_since is None and topic not in self.clock_exempt_topics:
+            self.recording_since = time.monotonic()
         self.get_logger().info(f'recording {topic} [{msgtype}]')
 
 
-def record(writer: BagWriter, topics: list[str] | None, duration: float | None = None,
-           use_sim_time: bool = False) -> int:
+def record(open_writer: Callable[[], BagWriter], topics: list[str] | None,
+           duration: float | None = None, use_sim_time: bool = False,
+           init_args: list[str] | None = None) -> BagWriter | None:
     """Run a RecorderNode until SIGINT/SIGTERM or `duration` [s], then close the bag.
 
-    EventsExecutor: it delivers 9-19k msg/s against ~3k of the SingleThreadedExecutor
-    (msg_docs/environment.md), and its spin() hangs, so it is driven by spin_once with a timeout.
-    Exit code 0 on every signal: an error once a signal arrived is the shutdown itself.
+    The bag is opened once the node exists, so refused ROS arguments (`init_args`, the args of
+    rclpy.init) leave no bag behind. `duration` counts from the first subscription on a topic
+    that not every node offers (RecorderNode.recording_since): a recorder started before the
+    nodes records `duration` seconds of their data. EventsExecutor: it delivers 9-19k msg/s
+    against ~3k of the SingleThreadedExecutor (msg_docs/environment.md), and its spin() hangs,
+    so it is driven by spin_once with a timeout. Exit code 0 on every signal: an error once a
+    signal arrived is the shutdown itself. Returns the closed writer (None: stopped before it
+    was opened).
     """
     stop = StopSignals()
-    node = None
+    node = writer = None
     try:
-        rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
-        node = RecorderNode(writer, topics, use_sim_time)
+        rclpy.init(args=init_args or [], signal_handler_options=SignalHandlerOptions.NO)
+        node = RecorderNode(topics, use_sim_time)
+        writer = open_writer()
+        node.start(writer)
+        if duration is not None:
+            exempt = ', '.join(sorted(node.clock_exempt_topics))
+            node.get_logger().info(f'-d {duration:g} s counts from the first subscription'
+                                   + (f' on a topic other than {exempt}' if exempt else ''))
         executor = EventsExecutor()
         executor.add_node(node)
-        deadline = None if duration is None else time.monotonic() + duration
-        while (not stop.raised and rclpy.ok()
-               and (deadline is None or time.monotonic() < deadline)):
+        while not stop.raised and rclpy.ok() and not _elapsed(node, duration):
             executor.spin_once(timeout_sec=0.1)
     except ExternalShutdownException:
         pass
@@ -150,6 +182,13 @@ def record(writer: BagWriter, topics: list[str] | None, duration: float | None =
             shut_down(node)
         finally:
             # Signals only set the flag until here, so a second Ctrl-C cannot tear the bag.
-            writer.close()
+            if writer is not None:
+                writer.close()
             stop.restore()
-    return 0
+    return writer
+
+
+def _elapsed(node: RecorderNode, duration: float | None) -> bool:
+    """Whether `duration` seconds passed since the node began recording (never without one)."""
+    since = node.recording_since
+    return duration is not None and since is not None and time.monotonic() >= since + duration
