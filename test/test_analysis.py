@@ -316,7 +316,6 @@ def test_reference_case_matches_design(tmp_path, storage, compression):
                     events=declaration_events(-0.2, {'amplitude': math.pi / 9, 'frequency': 1.0},
                                               0.1))
     recording = load_recording(bag)
-    assert_same_recording(recording, load_recording(bag, fast=False))
     assert len(recording) == samples.t.size
     np.testing.assert_allclose(recording.thrust, samples.thrust, rtol=0, atol=0)
     np.testing.assert_allclose(recording.power, -samples.resistance * 0.13 * samples.theta_dot,
@@ -519,9 +518,7 @@ def test_mcap_ros2_writer_bag_gives_the_same_numbers(tmp_path):
     bare = write_mcap_ros2(tmp_path / 'independent.mcap', samples)
     directory = wrap_in_rosbag2(bare, tmp_path / 'wrapped', samples.t.size)
     for path in (bare, directory):
-        for fast in (True, False):
-            recording = load_recording(path, fast=fast)
-            assert_same_recording(recording, reference)
+        assert_same_recording(load_recording(path), reference)
     expected = analyze_recording(reference).cycles
     assert analyze_recording(load_recording(bare)).cycles == expected
     assert len(expected) == 4  # crossings at 1 ... 5 s; the last sample is at 5.005 s
@@ -555,7 +552,7 @@ def test_namespaced_topics_are_found_by_suffix_and_can_be_chosen(tmp_path):
 
 def test_mixed_messages_decode_like_rosbags(tmp_path):
     """Joint order swapped, frame_ids of two lengths, a foreign joint_states publisher and
-    missing wrenches: the fast decoder agrees with rosbags' and pairs by stamp."""
+    missing wrenches: decoded by joint name and paired by stamp."""
     samples = sine_samples(cycles=3.5)
     bag = tmp_path / 'mixed'
     writer = Writer(bag, version=9, storage_plugin=StoragePlugin.SQLITE3)
@@ -573,7 +570,6 @@ def test_mixed_messages_decode_like_rosbags(tmp_path):
                 frame = 'base_link' if i % 2 else 'fish/base_link'
                 writer.write(wrenches, ns, wrench_cdr(ns, samples, i, frame))
     recording = load_recording(bag)
-    assert_same_recording(recording, load_recording(bag, fast=False))
     missing = sum(1 for i in range(samples.t.size) if i % 50 == 7)
     assert len(recording) == samples.t.size - missing
     assert recording.unmatched_joint_states == missing

@@ -13,7 +13,7 @@ from sensor_msgs.msg import JointState
 
 from fish_sim.analysis import analyze_recording, load_recording
 from fish_sim.ros_common import DATA_QOS
-from test_analysis import FISHSIM, TYPESTORE, assert_cycle_matches_model, assert_same_recording
+from test_analysis import FISHSIM, TYPESTORE, assert_cycle_matches_model
 
 RATE = 200.0  # controller_node's default command rate [Hz]
 
@@ -85,7 +85,6 @@ def test_analyze_a_bag_of_the_real_nodes(ros, tmp_path):
     assert (tmp_path / 'live_analysis' / 'thrust.png').stat().st_size > 20_000
 
     recording = load_recording(bag)
-    assert_same_recording(recording, load_recording(bag, fast=False))  # rclpy's own bytes
     assert len(recording) >= 5 * RATE, recorder.counts
     analysis = analyze_recording(recording)
     rows = analysis.cycles

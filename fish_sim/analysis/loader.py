@@ -2,15 +2,14 @@
 from __future__ import annotations
 
 import math
-import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from fish_sim.analysis import mcap_scan
-from fish_sim.bag.compression import zstd_decompress
+from fish_sim.analysis import bag_reader
+from fish_sim.analysis.bag_reader import one_line, open_bag
+from fish_sim.bag.metadata import TopicInfo
 from fish_sim.errors import FishSimError
 
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
@@ -31,9 +30,6 @@ _STRING_TYPE = 4
 #: sim_node's fin-joint models (fish_sim/sim_node.py JOINT_MODELS); quasi_static when no
 #: /parameter_events says otherwise (sim_node's default).
 QUASI_STATIC, DYNAMIC = 'quasi_static', 'dynamic'
-
-#: CDR encapsulation header of little-endian plain CDR (the only one the fast path decodes).
-_CDR_LE = b'\x00\x01'
 
 
 @dataclass
@@ -94,303 +90,82 @@ class Recording:
         return len(self.t)
 
 
-# --- opening the bag ----------------------------------------------------------------------------
+# --- choosing the topics ------------------------------------------------------------------------
 
 
-def _open_reader(path: Path):
-    """(open rosbags Reader, what it reads) for a rosbag2 directory or a bare .mcap/.db3 file."""
-    from rosbags.rosbag2 import Reader
-
-    if not path.exists():
-        raise FishSimError(f'no such bag: {path}')
-    target = path
-    if path.is_dir() and not (path / 'metadata.yaml').exists():
-        # A recorder that was killed writes no metadata.yaml: its storage file is still readable.
-        storage_files = sorted([*path.glob('*.mcap'), *path.glob('*.db3')])
-        if len(storage_files) != 1:
-            what = 'no .mcap or .db3 file' if not storage_files else 'several storage files'
-            raise FishSimError(f'{path} is not a rosbag2 directory (no metadata.yaml and {what})')
-        target = storage_files[0]
-    elif path.is_file() and path.suffix not in ('.mcap', '.db3'):
-        raise FishSimError(f'{path} is not a bag (expected a rosbag2 directory, .mcap or .db3)')
-    try:
-        reader = Reader(target)
-        reader.open()
-    except Exception as error:  # noqa: BLE001 - any failure to open is the bag's, not ours
-        hint = ' (truncated, e.g. the recorder was killed?)' if 'magic' in str(error) else ''
-        raise FishSimError(f'cannot read bag {path}: {_one_line(error)}{hint}') from None
-    return reader, target
-
-
-def _one_line(error: BaseException) -> str:
-    text = ' '.join(str(error).split()) or type(error).__name__
-    return text if len(text) < 300 else text[:297] + '...'
-
-
-def _pick_connection(connections, suffix: str, msgtype: str, override: str | None, what: str):
-    """The connections of one topic: by exact name if given, else by name suffix and type."""
+def _pick_topic(topics: list[TopicInfo], suffix: str, msgtype: str, override: str | None,
+                what: str) -> str | None:
+    """The topic to read: by exact name if given, else by name suffix and type (None: none)."""
     if override is not None:
         wanted = override if override.startswith('/') else '/' + override
-        chosen = [c for c in connections if c.topic == wanted]
+        chosen = [t for t in topics if t.name == wanted]
         if not chosen:
             raise FishSimError(f'topic {wanted} is not in the bag')
-        types = {c.msgtype for c in chosen}
-        if types != {msgtype}:
-            raise FishSimError(f'topic {wanted} has type {", ".join(sorted(types))}, '
+        if chosen[0].msgtype != msgtype:
+            raise FishSimError(f'topic {wanted} has type {chosen[0].msgtype}, '
                                f'expected {msgtype}')
-        return chosen
-    chosen = [c for c in connections if c.msgtype == msgtype
-              and (c.topic == suffix or c.topic.endswith('/' + suffix))]
-    topics = sorted({c.topic for c in chosen})
-    if len(topics) > 1:
-        raise FishSimError(f'several {what} topics ({", ".join(topics)}): choose one with '
+        return wanted
+    names = sorted(t.name for t in topics if t.msgtype == msgtype
+                   and (t.name == suffix or t.name.endswith('/' + suffix)))
+    if len(names) > 1:
+        raise FishSimError(f'several {what} topics ({", ".join(names)}): choose one with '
                            f'--{what}-topic')
-    return chosen
+    return names[0] if names else None
 
 
-def _describe_topics(connections) -> str:
-    listed = sorted({f'{c.topic} ({c.msgtype})' for c in connections})
+def _describe_topics(topics: list[TopicInfo]) -> str:
+    listed = sorted({f'{t.name} ({t.msgtype})' for t in topics})
     return ', '.join(listed) if listed else 'none'
 
 
-def _read_raw(reader, connections, path: Path) -> dict[str, list[tuple[int, bytes]]]:
-    """(bag time [ns], raw CDR) per topic, for the given connections only."""
-    by_topic: dict[str, list[tuple[int, bytes]]] = {c.topic: [] for c in connections}
-    try:
-        for connection, timestamp, raw in reader.messages(connections=connections):
-            by_topic[connection.topic].append((timestamp, bytes(raw)))
-    except Exception as error:  # noqa: BLE001 - a damaged file fails in many ways
-        raise FishSimError(f'cannot read bag {path} (damaged or truncated?): '
-                           f'{_one_line(error)}') from None
-    return by_topic
-
-
-def _read_storage_files(path: Path, topics: set[str], compression_mode: str | None):
-    """Read the directory's storage files one by one, ignoring metadata.yaml's QoS.
-
-    rosbags' directory reader only yields a channel whose offered QoS equals metadata.yaml's,
-    so a bag written by another tool can read as empty although its file holds the messages.
-    """
-    from rosbags.rosbag2 import Reader
-
-    if compression_mode == 'file':
-        return {}
-    by_topic: dict[str, list[tuple[int, bytes]]] = {topic: [] for topic in topics}
-    for storage in sorted([*path.glob('*.mcap'), *path.glob('*.db3')]):
-        try:
-            with Reader(storage) as reader:
-                wanted = [c for c in reader.connections if c.topic in topics]
-                for connection, timestamp, raw in reader.messages(connections=wanted):
-                    if compression_mode == 'message':
-                        raw = zstd_decompress(raw)
-                    by_topic[connection.topic].append((timestamp, bytes(raw)))
-        except Exception as error:  # noqa: BLE001
-            raise FishSimError(f'cannot read {storage}: {_one_line(error)}') from None
-    return by_topic
-
-
-def _read_mcap_fast(target: Path, topics: set[str], reader):
-    """The topics' raw messages via mcap_scan for MCAP storage, or None to use rosbags."""
-    mode = reader.compression_mode or None
-    if target.is_file():
-        files = [target] if target.suffix == '.mcap' else []
-    else:
-        try:
-            metadata = yaml.safe_load((target / 'metadata.yaml').read_text())
-            info = metadata['rosbag2_bagfile_information']
-            files = [target / Path(name).name for name in info['relative_file_paths']]
-            if info['storage_identifier'] != 'mcap':
-                files = []
-        except (OSError, yaml.YAMLError, KeyError, TypeError):
-            return None
-    if not files or mode not in (None, 'message', 'storage') \
-            or any(file.suffix != '.mcap' for file in files):
-        return None
-    by_topic: dict[str, list[tuple[int, bytes]]] = {topic: [] for topic in topics}
-    try:
-        for file in files:
-            for topic, messages in mcap_scan.read_topics(file, topics, mode == 'message').items():
-                by_topic[topic].extend(messages)
-    except (mcap_scan.ScanError, OSError):
-        return None  # rosbags reads it, or says what is wrong with it
-    return by_topic
-
-
-# --- fast CDR decoding --------------------------------------------------------------------------
-#
-# CDR (XCDR1, little endian): a 4-byte encapsulation header, then the fields in order, each
-# aligned to its own size relative to the end of the header; strings are uint32 length (with
-# the NUL) + bytes; sequences are uint32 count + elements. Messages of one publisher differ only
-# in the stamp and the float values, so each group of equal-length messages is decoded as one
-# byte matrix after checking that every other byte equals the group's first message; the rest
-# goes through rosbags' generic deserializer.
-
-
-class _Layout:
-    """Where the stamp and the float64 arrays of one message sit (byte offsets in the buffer)."""
-
-    def __init__(self, raw: bytes, msgtype: str) -> None:
-        self.arrays: dict[str, tuple[int, int]] = {}  # field -> (offset, count)
-        self.padding: list[tuple[int, int]] = []  # [start, end) of alignment and trailing bytes
-        self.names: list[str] = []
-        self.valid = False
-        try:
-            self._walk(raw, msgtype)
-        except (struct.error, IndexError, UnicodeDecodeError, ValueError):
-            self.valid = False
-
-    def _walk(self, raw: bytes, msgtype: str) -> None:
-        if raw[:2] != _CDR_LE:
-            return
-        position = 4 + 8  # header.stamp: int32 sec, uint32 nanosec
-
-        def align(n: int) -> None:
-            nonlocal position
-            aligned = 4 + (position - 4 + n - 1) // n * n
-            self.padding.append((position, aligned))
-            position = aligned
-
-        def string() -> str:
-            nonlocal position
-            align(4)
-            (length,) = struct.unpack_from('<I', raw, position)
-            text = raw[position + 4:position + 4 + length].rstrip(b'\0').decode()
-            position += 4 + length
-            return text
-
-        string()  # header.frame_id
-        if msgtype == WRENCH_TYPE:
-            align(8)
-            self.arrays['wrench'] = (position, 6)
-            position += 48
-        else:
-            align(4)
-            (count,) = struct.unpack_from('<I', raw, position)
-            position += 4
-            self.names = [string() for _ in range(count)]
-            for name in ('position', 'velocity', 'effort'):
-                align(4)
-                (count,) = struct.unpack_from('<I', raw, position)
-                position += 4
-                if count:
-                    align(8)
-                self.arrays[name] = (position, count)
-                position += 8 * count
-        # rclpy pads some messages at the end (msg_docs/environment.md): allow <= 7 trailing bytes.
-        self.valid = 0 <= len(raw) - position < 8
-        self.padding.append((position, len(raw)))
-
-    def value_mask(self, size: int) -> np.ndarray:
-        """True where bytes may differ between messages of this layout: the stamp, the floats
-        and the padding (whose content is garbage in rclpy's serialization)."""
-        mask = np.zeros(size, dtype=bool)
-        mask[4:12] = True
-        for offset, count in self.arrays.values():
-            mask[offset:offset + 8 * count] = True
-        for start, end in self.padding:
-            mask[start:end] = True
-        return mask
-
-
-def _decode_stamps(matrix: np.ndarray) -> np.ndarray:
-    sec = np.ascontiguousarray(matrix[:, 4:8]).view('<i4')[:, 0].astype(np.int64)
-    nanosec = np.ascontiguousarray(matrix[:, 8:12]).view('<u4')[:, 0].astype(np.int64)
-    return sec * 1_000_000_000 + nanosec
-
-
-def _decode_floats(matrix: np.ndarray, offset: int, count: int) -> np.ndarray:
-    return np.ascontiguousarray(matrix[:, offset:offset + 8 * count]).view('<f8')
-
-
-def _fast_groups(raws: list[bytes], msgtype: str, fast: bool = True):
-    """[(indices, layout, byte matrix)] of groups decodable by offsets, and the leftovers."""
-    if not fast:
-        return [], list(range(len(raws)))
-    lengths = np.fromiter((len(raw) for raw in raws), dtype=np.int64, count=len(raws))
-    leftovers: list[int] = []
-    groups = []
-    for size in np.unique(lengths):
-        indices = np.nonzero(lengths == size)[0]
-        while indices.size:
-            first = raws[indices[0]]
-            layout = _Layout(first, msgtype)
-            if not layout.valid:
-                leftovers.extend(indices.tolist())
-                break
-            matrix = np.frombuffer(b''.join(raws[i] for i in indices), dtype=np.uint8)
-            matrix = matrix.reshape(indices.size, int(size))
-            fixed = ~layout.value_mask(int(size))
-            same = np.all(matrix[:, fixed] == matrix[0, fixed], axis=1)
-            groups.append((indices[same], layout, matrix[same]))
-            indices = indices[~same]  # e.g. another frame_id of the same length: next round
-    return groups, leftovers
-
-
-def _typestore():
-    from rosbags.typesys import Stores, get_typestore
-    return get_typestore(Stores.ROS2_JAZZY)
+# --- decoding (rosbags' Jazzy type store) -------------------------------------------------------
 
 
 def _stamp_ns(header) -> int:
     return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 
 
-def decode_wrenches(raws: list[bytes], typestore=None,
-                    fast: bool = True) -> tuple[np.ndarray, np.ndarray]:
+def _deserialize(typestore, raw: bytes, msgtype: str):
+    try:
+        return typestore.deserialize_cdr(raw, msgtype)
+    except Exception as error:  # noqa: BLE001 - a corrupt message
+        raise FishSimError(f'cannot decode a {msgtype} message: {one_line(error)}') from None
+
+
+def decode_wrenches(raws: list[bytes], typestore=None) -> tuple[np.ndarray, np.ndarray]:
     """(header.stamp [ns], N x 6 [force.xyz N, torque.xyz N*m]) of raw WrenchStamped CDR."""
+    typestore = typestore or bag_reader.typestore()
     stamps = np.empty(len(raws), dtype=np.int64)
     values = np.empty((len(raws), 6))
-    groups, leftovers = _fast_groups(raws, WRENCH_TYPE, fast)
-    for indices, layout, matrix in groups:
-        stamps[indices] = _decode_stamps(matrix)
-        values[indices] = _decode_floats(matrix, *layout.arrays['wrench'])
-    typestore = typestore or _typestore()
-    for index in leftovers:
-        message = _deserialize(typestore, raws[index], WRENCH_TYPE)
+    for index, raw in enumerate(raws):
+        message = _deserialize(typestore, raw, WRENCH_TYPE)
         force, torque = message.wrench.force, message.wrench.torque
         stamps[index] = _stamp_ns(message.header)
         values[index] = (force.x, force.y, force.z, torque.x, torque.y, torque.z)
     return stamps, values
 
 
-def _deserialize(typestore, raw: bytes, msgtype: str):
-    try:
-        return typestore.deserialize_cdr(raw, msgtype)
-    except Exception as error:  # noqa: BLE001 - a corrupt message
-        raise FishSimError(f'cannot decode a {msgtype} message: {_one_line(error)}') from None
-
-
 def decode_joint_states(raws: list[bytes], peduncle_joint: str, fin_joint: str,
-                        typestore=None,
-                        fast: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                        typestore=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(header.stamp [ns], N x 6 values, usable mask) of raw JointState CDR.
 
     Columns: theta, phi [rad], theta_dot, phi_dot [rad/s], tau_drive, T_k [N*m], found by joint
-    name. A message without both joints or without all three arrays for them is not usable.
+    name. A message without both joints or without all three arrays for them is not usable; so
+    is one that does not decode (rclpy pads a message that ends in an empty float64 array with
+    bytes rosbags refuses), unless none decodes: then the bag is damaged (FishSimError).
     """
+    typestore = typestore or bag_reader.typestore()
     count = len(raws)
     stamps = np.zeros(count, dtype=np.int64)
     values = np.full((count, 6), np.nan)
     usable = np.zeros(count, dtype=bool)
-    groups, leftovers = _fast_groups(raws, JOINT_STATE_TYPE, fast)
-    for indices, layout, matrix in groups:
-        names = layout.names
-        if peduncle_joint not in names or fin_joint not in names:
+    first_error = None
+    for index, raw in enumerate(raws):
+        try:
+            message = _deserialize(typestore, raw, JOINT_STATE_TYPE)
+        except FishSimError as error:
+            first_error = first_error or error
             continue
-        joints = (names.index(peduncle_joint), names.index(fin_joint))
-        arrays = [layout.arrays[name] for name in ('position', 'velocity', 'effort')]
-        if any(size != len(names) for _, size in arrays):
-            leftovers.extend(indices.tolist())  # partial arrays: let the generic path decide
-            continue
-        stamps[indices] = _decode_stamps(matrix)
-        for column, (offset, size) in enumerate(arrays):
-            block = _decode_floats(matrix, offset, size)
-            values[indices, 2 * column] = block[:, joints[0]]
-            values[indices, 2 * column + 1] = block[:, joints[1]]
-        usable[indices] = True
-    typestore = typestore or _typestore()
-    for index in leftovers:
-        message = _deserialize(typestore, raws[index], JOINT_STATE_TYPE)
         names = list(message.name)
         if peduncle_joint not in names or fin_joint not in names:
             continue
@@ -403,13 +178,15 @@ def decode_joint_states(raws: list[bytes], peduncle_joint: str, fin_joint: str,
             values[index, 2 * column] = array[joints[0]]
             values[index, 2 * column + 1] = array[joints[1]]
         usable[index] = True
+    if first_error is not None and not usable.any():
+        raise first_error
     return stamps, values, usable
 
 
 def decode_parameter_events(raws: list[tuple[int, bytes]], typestore=None):
     """[(stamp or bag time [ns], stamped?, node, name, value, declared?)] of numeric and string
     parameters (value a float or a str)."""
-    typestore = typestore or _typestore()
+    typestore = typestore or bag_reader.typestore()
     changes = []
     for bag_time, raw in raws:
         event = _deserialize(typestore, raw, PARAMETER_EVENT_TYPE)
@@ -435,42 +212,28 @@ def decode_parameter_events(raws: list[tuple[int, bytes]], typestore=None):
 
 def load_recording(path: str | Path, joint_states_topic: str | None = None,
                    wrench_topic: str | None = None, peduncle_joint: str = DEFAULT_PEDUNCLE_JOINT,
-                   fin_joint: str = DEFAULT_FIN_JOINT, fast: bool = True) -> Recording:
+                   fin_joint: str = DEFAULT_FIN_JOINT) -> Recording:
     """Read joint_states, fin/wrench and /parameter_events of a bag into a Recording.
 
     Topics are found by name suffix and type (namespaced or remapped names work) unless given.
-    fast=False reads and decodes every message through rosbags (the reference the fast paths
-    are tested against). Raises FishSimError (one readable line) for a missing, unreadable,
-    foreign or empty bag.
+    Raises FishSimError (one readable line) for a missing, unreadable, foreign or empty bag.
     """
     path = Path(path)
-    reader, target = _open_reader(path)
-    try:
-        connections = list(reader.connections)
-        joint_conns = _pick_connection(connections, JOINT_STATES_SUFFIX, JOINT_STATE_TYPE,
-                                       joint_states_topic, 'joint-states')
-        wrench_conns = _pick_connection(connections, WRENCH_SUFFIX, WRENCH_TYPE, wrench_topic,
+    with open_bag(path) as bag:
+        topics = list(bag.topics.values())
+        joint_topic = _pick_topic(topics, JOINT_STATES_SUFFIX, JOINT_STATE_TYPE,
+                                  joint_states_topic, 'joint-states')
+        wrench_topic_name = _pick_topic(topics, WRENCH_SUFFIX, WRENCH_TYPE, wrench_topic,
                                         'wrench')
-        if not joint_conns or not wrench_conns:
-            missing = [f'{suffix} ({msgtype})' for conns, suffix, msgtype in (
-                (joint_conns, JOINT_STATES_SUFFIX, JOINT_STATE_TYPE),
-                (wrench_conns, WRENCH_SUFFIX, WRENCH_TYPE)) if not conns]
+        if joint_topic is None or wrench_topic_name is None:
+            missing = [f'{suffix} ({msgtype})' for name, suffix, msgtype in (
+                (joint_topic, JOINT_STATES_SUFFIX, JOINT_STATE_TYPE),
+                (wrench_topic_name, WRENCH_SUFFIX, WRENCH_TYPE)) if name is None]
             raise FishSimError(f'{path} has no {" and no ".join(missing)} topic; its topics: '
-                               f'{_describe_topics(connections)}')
-        event_conns = [c for c in connections if c.msgtype == PARAMETER_EVENT_TYPE
-                       and c.topic.endswith(PARAMETER_EVENTS_SUFFIX)]
-        wanted = [*joint_conns, *wrench_conns, *event_conns]
-        joint_topic, wrench_topic_name = joint_conns[0].topic, wrench_conns[0].topic
-        by_topic = _read_mcap_fast(target, {c.topic for c in wanted}, reader) if fast else None
-        if by_topic is None:
-            by_topic = _read_raw(reader, wanted, path)
-            listed = sum(c.msgcount for c in (*joint_conns, *wrench_conns))
-            if not by_topic[joint_topic] and not by_topic[wrench_topic_name] and listed > 0 \
-                    and target.is_dir():
-                by_topic.update(_read_storage_files(target, {c.topic for c in wanted},
-                                                    reader.compression_mode))
-    finally:
-        reader.close()
+                               f'{_describe_topics(topics)}')
+        event_topics = [t.name for t in topics if t.msgtype == PARAMETER_EVENT_TYPE
+                        and t.name.endswith(PARAMETER_EVENTS_SUFFIX)]
+        by_topic = bag.read([joint_topic, wrench_topic_name, *event_topics])
     joint_raw = by_topic.get(joint_topic, [])
     wrench_raw = by_topic.get(wrench_topic_name, [])
     if not joint_raw or not wrench_raw:
@@ -478,15 +241,14 @@ def load_recording(path: str | Path, joint_states_topic: str | None = None,
                                            (wrench_topic_name, wrench_raw)) if not raws]
         raise FishSimError(f'{path} has no messages on {" and ".join(empty)}')
 
-    typestore = _typestore()
+    typestore = bag_reader.typestore()
     joint_stamps, joint_values, usable = decode_joint_states(
-        [raw for _, raw in joint_raw], peduncle_joint, fin_joint, typestore, fast)
+        [raw for _, raw in joint_raw], peduncle_joint, fin_joint, typestore)
     if not usable.any():
         raise FishSimError(f'no {joint_topic} message holds position, velocity and effort of '
                            f'joints {peduncle_joint!r} and {fin_joint!r} (--peduncle-joint, '
                            '--fin-joint)')
-    wrench_stamps, wrench_values = decode_wrenches([raw for _, raw in wrench_raw], typestore,
-                                                   fast)
+    wrench_stamps, wrench_values = decode_wrenches([raw for _, raw in wrench_raw], typestore)
 
     # Unstamped parameter events carry the bag's receive time: shift it onto the stamp axis.
     bag_times = np.array([time for time, _ in joint_raw], dtype=np.int64)
@@ -514,8 +276,8 @@ def load_recording(path: str | Path, joint_states_topic: str | None = None,
     thrust = wrench[:, 0]  # force.x = F_T [N], + forward (msg_docs/topics.md)
     resistance = -wrench[:, 1]  # force.y = -F_D  =>  F_D [N] along e_theta
     parameters = _parameter_timeline(
-        decode_parameter_events([item for conn in event_conns
-                                 for item in by_topic.get(conn.topic, [])], typestore),
+        decode_parameter_events([item for topic in event_topics
+                                 for item in by_topic.get(topic, [])], typestore),
         t0, clock_offset)
     t = (stamps - t0) * 1e-9
     dynamic, power, damper_power = model_power(t, parameters, theta_dot, phi_dot, wrench[:, 1],
