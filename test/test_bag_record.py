@@ -25,7 +25,7 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from fish_sim import cli
-from fish_sim.bag.recover import mcap_messages
+from fish_sim.analysis.bag_reader import open_bag
 from fish_sim.bag.writer import BagWriter
 from fish_sim.errors import FishSimError
 from fish_sim.ros_common import COMMAND_TOPIC, DATA_QOS, JOINT_STATES_TOPIC, WRENCH_TOPIC
@@ -75,8 +75,9 @@ def read_mcap_independently(path) -> dict[str, list]:
 
 def live_count(bag: Path) -> int:
     """Messages a running recorder has put on disk so far (complete chunks, committed rows)."""
-    for path in bag.glob('*.mcap'):
-        return sum(1 for _ in mcap_messages(path, {}))
+    for _ in bag.glob('*.mcap'):
+        with open_bag(bag) as live:  # no metadata.yaml yet: read up to the torn end
+            return live.message_count
     for path in bag.glob('*.db3'):
         try:
             connection = sqlite3.connect(f'file:{path}?mode=ro', uri=True, timeout=0.1)

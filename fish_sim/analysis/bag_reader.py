@@ -137,7 +137,7 @@ class _McapFile:
             return
         try:
             for _, channel, message in self._reader.iter_messages(
-                    topics=sorted(topics), start_time=start, log_time_order=ordered):
+                    topics=sorted(topics), starting_at=start, log_time_order=ordered):
                 yield channel.topic, message.log_time, message.data
         except FishSimError:
             raise
@@ -194,13 +194,15 @@ class Bag:
     """An open bag: its topics, its time span, and its messages by topic.
 
     Use as a context manager or call close(): compressed and unfinished SQLite3 bags are read
-    from temporary copies that close() removes.
+    from temporary copies that close() removes. `source_files` are the bag's own storage files.
     """
 
     def __init__(self, path: Path, storage: str, files: list[Path], *, unfinished: bool = False,
                  topics: list[TopicInfo] | None = None,
-                 temporary: tempfile.TemporaryDirectory | None = None) -> None:
+                 temporary: tempfile.TemporaryDirectory | None = None,
+                 source_files: list[Path] | None = None) -> None:
         self.path, self.storage, self.unfinished = path, storage, unfinished
+        self.source_files = list(source_files or files)
         self._temporary = temporary  # holds the files if they are copies; close() removes it
         self._files = []
         try:
@@ -286,7 +288,7 @@ def open_bag(path, unfinished_ok: bool = True) -> Bag:
     except BaseException:
         temporary.cleanup()
         raise
-    return Bag(path, storage, [copy], unfinished=True, temporary=temporary)
+    return Bag(path, storage, [copy], unfinished=True, temporary=temporary, source_files=files)
 
 
 def _rolled_back_copy(database: Path, directory: Path) -> Path:
@@ -346,7 +348,8 @@ def _open_directory(path: Path) -> Bag:
     except BaseException:
         temporary.cleanup()
         raise
-    return Bag(path, storage, plain_files, topics=topics, temporary=temporary)
+    return Bag(path, storage, plain_files, topics=topics, temporary=temporary,
+               source_files=files)
 
 
 # --- decoding ----------------------------------------------------------------------------------

@@ -12,11 +12,11 @@ from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
-from rosbags.interfaces import Connection, QosDurability, QosReliability
-from rosbags.rosbag2 import Reader
-from rosbags.rosbag2.errors import ReaderError
 from rosgraph_msgs.msg import Clock
 
+from fish_sim.analysis import bag_reader
+from fish_sim.analysis.bag_reader import Bag
+from fish_sim.bag.metadata import TopicInfo
 from fish_sim.bag.recorder_node import message_class
 from fish_sim.errors import FishSimError
 from fish_sim.ros_common import StopSignals
@@ -39,13 +39,12 @@ def absolute(topic: str) -> str:
     return topic if topic.startswith('/') else '/' + topic
 
 
-def publisher_qos(connection: Connection) -> QoSProfile:
+def publisher_qos(topic: TopicInfo) -> QoSProfile:
     """Reliable/transient-local only if every recorded publisher offered it; depth 100."""
-    offered = connection.ext.offered_qos_profiles
-    best_effort = any(q.reliability == QosReliability.BEST_EFFORT for q in offered)
-    latched = bool(offered) and all(
-        q.durability == QosDurability.TRANSIENT_LOCAL for q in offered)
-    depth = max([q.depth for q in offered if q.depth > 0] or [DEFAULT_DEPTH])
+    offered = topic.offered_qos
+    best_effort = any(q['reliability'] == 'best_effort' for q in offered)
+    latched = bool(offered) and all(q['durability'] == 'transient_local' for q in offered)
+    depth = max([q['depth'] for q in offered if q['depth'] > 0] or [DEFAULT_DEPTH])
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST, depth=depth,
         reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
@@ -66,27 +65,16 @@ class PlayOptions:
     init_args: list[str] = field(default_factory=list)  # of rclpy.init: ros_args.init_args()
 
 
-def open_bag(path) -> Reader:
-    """An open rosbags Reader, or FishSimError with one line saying what is wrong."""
-    path = Path(path)
-    if not path.exists():
-        raise FishSimError(f'bag {path} does not exist')
-    if path.is_dir() and not (path / 'metadata.yaml').exists():
-        raise FishSimError(f'{path} has no metadata.yaml (a killed recording? try '
-                           f'`fishsim record --recover {path}`)')
-    try:
-        reader = Reader(path)  # a file that is no bag fails already here
-        reader.open()
-    except (ReaderError, OSError, ValueError, KeyError) as error:
-        reason = ' '.join(str(error).split())  # YAML errors span several lines
-        raise FishSimError(f'cannot read bag {path}: {reason}') from None
-    return reader
+def open_bag(path) -> Bag:
+    """The open bag (fish_sim.analysis.bag_reader), or FishSimError with one line saying what
+    is wrong; a killed recording (no metadata.yaml) is refused with a pointer to --recover."""
+    return bag_reader.open_bag(Path(path), unfinished_ok=False)
 
 
 class Player:
     """Plays one open bag: selection, remapping, waiting for subscribers, timing, /clock."""
 
-    def __init__(self, reader: Reader, options: PlayOptions) -> None:
+    def __init__(self, reader: Bag, options: PlayOptions) -> None:
         self.reader = reader
         self.options = options
         if not options.rate > 0.0:
@@ -95,22 +83,21 @@ class Player:
             raise FishSimError(f'--clock must be > 0 Hz, got {options.clock_hz}')
         if options.start_offset < 0.0:
             raise FishSimError(f'--start-offset must be >= 0 s, got {options.start_offset}')
-        by_topic = {c.topic: c for c in reader.connections}
+        by_topic = reader.topics
         wanted = [absolute(t) for t in options.topics] if options.topics else list(by_topic)
         unknown = [t for t in [*wanted, *map(absolute, options.remaps)] if t not in by_topic]
         if unknown:
             raise FishSimError(f'not in the bag: {", ".join(unknown)} (the bag has: '
                                f'{", ".join(sorted(by_topic))})')
-        self.connections = [by_topic[t] for t in wanted]
+        self.topics = [by_topic[t] for t in wanted]
         self.remaps = {absolute(k): absolute(v) for k, v in options.remaps.items()}
-        for connection in self.connections:
-            if message_class(connection.msgtype) is None:
-                raise FishSimError(f'type {connection.msgtype} of {connection.topic} is not '
-                                   'installed')
-        if sum(c.msgcount for c in self.connections) == 0:
+        for topic in self.topics:
+            if message_class(topic.msgtype) is None:
+                raise FishSimError(f'type {topic.msgtype} of {topic.name} is not installed')
+        if reader.start_time is None or sum(t.message_count or 0 for t in self.topics) == 0:
             raise FishSimError(f'no messages on {", ".join(wanted)} in {reader.path}')
         self.start_ns = reader.start_time + int(options.start_offset * 1e9)
-        first = reader.messages(connections=self.connections, start=self.start_ns)
+        first = reader.messages(wanted, start=self.start_ns)
         try:
             if next(first, None) is None:
                 length = (reader.end_time - reader.start_time) * 1e-9
@@ -145,8 +132,8 @@ class Player:
     def _play(self, node: Node, stop: StopSignals) -> None:
         options = self.options
         publishers = {
-            c.topic: node.create_publisher(message_class(c.msgtype), self.remaps.get(
-                c.topic, c.topic), publisher_qos(c)) for c in self.connections}
+            t.name: node.create_publisher(message_class(t.msgtype), self.remaps.get(
+                t.name, t.name), publisher_qos(t)) for t in self.topics}
         clock = node.create_publisher(Clock, '/clock', CLOCK_QOS) if options.clock_hz else None
         self._wait_for_subscribers(node, publishers, stop)
         self._sleep_until(time.monotonic() + options.delay, stop)
@@ -199,8 +186,8 @@ class Player:
             message.clock.sec, message.clock.nanosec = divmod(ns, 1_000_000_000)
             clock.publish(message)
 
-        messages = self.reader.messages(connections=self.connections, start=self.start_ns)
-        for connection, timestamp, raw in messages:
+        messages = self.reader.messages([t.name for t in self.topics], start=self.start_ns)
+        for topic, timestamp, raw in messages:
             due = wall_start + (timestamp - self.start_ns) * 1e-9 / rate
             while not stop.raised:
                 now = time.monotonic()
@@ -214,7 +201,7 @@ class Player:
                 time.sleep(min(wake - now, SLICE))
             if stop.raised:
                 return
-            publishers[connection.topic].publish(bytes(raw))
+            publishers[topic].publish(bytes(raw))
             self.played += 1
 
 

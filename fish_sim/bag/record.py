@@ -44,6 +44,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--recover', metavar='DIR',
                         help='rewrite the bag a killed recorder left in DIR as a complete bag, '
                              'then exit (default: record)')
+    parser.add_argument('--keep-damaged', action='store_true',
+                        help='with --recover: keep the killed recorder\'s file beside the new '
+                             'bag as <file>.damaged (default: delete it once the new bag reads '
+                             'back whole)')
     ros_args.add_argument(parser)
 
 
@@ -71,9 +75,12 @@ def run(args: argparse.Namespace) -> int:
         if args.ros_args:
             raise FishSimError('--recover runs no node: --ros-args do not apply')
         check_compression(args.compression_mode, args.compression_format, None)
-        count = recover(args.recover, args.compression_mode, args.compression_format)
+        count = recover(args.recover, args.compression_mode, args.compression_format,
+                        keep_damaged=args.keep_damaged)
         print(f'recovered {count} messages into {args.recover}', file=sys.stderr)
         return 0
+    if args.keep_damaged:
+        raise FishSimError('--keep-damaged goes with --recover DIR')
     if args.all and args.topics:
         raise FishSimError('give topics or --all, not both')
     if args.duration is not None and not args.duration > 0.0:

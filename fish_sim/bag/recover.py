@@ -1,127 +1,77 @@
-"""`fishsim record --recover DIR`: rewrite a killed recorder's bag (no metadata.yaml) whole."""
+"""`fishsim record --recover DIR`: rewrite a killed recorder's bag (no metadata.yaml) whole.
+
+The damaged directory is read by the same layer as every bag (fish_sim.analysis.bag_reader):
+an MCAP file up to its torn end, an SQLite3 file from a copy whose hot journal SQLite rolled
+back. Its readable part is written into a new bag beside it, read back and counted, and only
+then moved into DIR; the damaged file is deleted, or kept as `<file>.damaged` on request.
+"""
 from __future__ import annotations
 
 import shutil
-import sqlite3
 from pathlib import Path
-from typing import Iterator, NamedTuple
 
-from rosbags.rosbag2 import Reader
-from rosbags.rosbag2.metadata import parse_qos
-
-from fish_sim.bag.compression import plain
+from fish_sim.analysis.bag_reader import Bag, open_bag
+from fish_sim.bag.metadata import METADATA_FILE
 from fish_sim.bag.writer import BagWriter
 from fish_sim.errors import FishSimError
 
 
-class RecoveredTopic(NamedTuple):
-    msgtype: str
-    msgdef: str | None
-    type_hash: str | None
-    offered_qos: list
+def _rewrite(source: Bag, target: Path, compression_mode: str | None,
+             compression_format: str | None) -> int:
+    """Every topic (also those without messages) and message of `source` into a new bag."""
+    with BagWriter(target, source.storage, compression_mode, compression_format,
+                   flush_period=None) as rebuilt:
+        for info in source.topics.values():
+            rebuilt.add_topic(info.name, info.msgtype, info.offered_qos or None,
+                              msgdef=info.msgdef, type_hash=info.type_hash or None,
+                              encoding=info.encoding or None)
+        for topic, timestamp, data in source.messages(ordered=False):
+            rebuilt.write(topic, timestamp, data)
+        return rebuilt.message_count
 
 
-def mcap_messages(path: Path, topics: dict[str, RecoveredTopic]) -> Iterator[tuple]:
-    """(topic, log time, data) of every complete chunk; the torn tail is where reading stops."""
-    # Imported here: only recovery needs the mcap package, every other command runs without it.
-    try:
-        from mcap.reader import NonSeekingReader
-    except ImportError:
-        raise FishSimError('recovering an MCAP bag needs the mcap package: '
-                           'pip install -r requirements.txt') from None
-
-    with path.open('rb') as stream:
-        messages = NonSeekingReader(stream).iter_messages(log_time_order=False)
-        while True:
-            try:
-                schema, channel, message = next(messages)
-            except StopIteration:
-                return
-            except Exception:  # noqa: BLE001 - any parse failure is the torn end of the file
-                return
-            if channel.topic not in topics:
-                qos_text = channel.metadata.get('offered_qos_profiles', '')
-                topics[channel.topic] = RecoveredTopic(
-                    schema.name, schema.data.decode() if schema.encoding == 'ros2msg' else None,
-                    None, parse_qos(qos_text) if qos_text else [])
-            yield channel.topic, message.log_time, plain(message.data)
+def _damaged_files(source: Bag) -> list[Path]:
+    """The killed writer's storage file and, for SQLite3, its journal."""
+    files = list(source.source_files)
+    for file in source.source_files:
+        journal = file.with_name(file.name + '-journal')
+        if journal.exists():
+            files.append(journal)
+    return files
 
 
-def sqlite_messages(path: Path, topics: dict[str, RecoveredTopic]) -> Iterator[tuple]:
-    """(topic, timestamp, data) of every committed row; SQLite rolls the rest back on open."""
-    connection = sqlite3.connect(f'file:{path}', uri=True)
-    try:
-        definitions = {row[0]: (row[1], row[2]) for row in connection.execute(
-            'SELECT topic_type, encoded_message_definition, type_description_hash '
-            'FROM message_definitions')}
-        names = {}
-        for topic_id, name, msgtype, qos_text, type_hash in connection.execute(
-                'SELECT id, name, type, offered_qos_profiles, type_description_hash FROM topics'):
-            msgdef = definitions.get(msgtype, (None, None))[0]
-            topics[name] = RecoveredTopic(msgtype, msgdef, type_hash or None,
-                                          parse_qos(qos_text) if qos_text else [])
-            names[topic_id] = name
-        for topic_id, timestamp, data in connection.execute(
-                'SELECT topic_id, timestamp, data FROM messages ORDER BY id'):
-            yield names[topic_id], timestamp, plain(bytes(data))
-    except sqlite3.DatabaseError as error:
-        raise FishSimError(f'cannot read {path}: {error}') from None
-    finally:
-        connection.close()
-
-
-def _storage_file(bag: Path) -> tuple[Path, str]:
-    files = [(p, 'mcap') for p in bag.glob('*.mcap')] + [(p, 'sqlite3') for p in bag.glob('*.db3')]
-    if len(files) != 1:
-        found = ', '.join(p.name for p, _ in files) or 'none'
-        raise FishSimError(f'{bag} must hold exactly one .mcap or .db3 file (found: {found})')
-    return files[0]
-
-
-def recover(bag, compression_mode: str | None = None,
-            compression_format: str | None = None) -> int:
+def recover(bag, compression_mode: str | None = None, compression_format: str | None = None,
+            keep_damaged: bool = False) -> int:
     """Rewrite the readable part of `bag` as a complete bag in place; returns its message count.
 
-    The damaged storage file is kept beside it as `<name>.damaged` until the user deletes it.
+    The damaged storage file is deleted once the new bag reads back whole; with keep_damaged it
+    stays beside it as `<name>.damaged`.
     """
     bag = Path(bag)
     if not bag.is_dir():
         raise FishSimError(f'{bag} is not a bag directory')
-    if (bag / 'metadata.yaml').exists():
-        raise FishSimError(f'{bag} has a metadata.yaml: it is complete, nothing to recover')
-    source, storage = _storage_file(bag)
+    if (bag / METADATA_FILE).exists():
+        raise FishSimError(f'{bag} has a {METADATA_FILE}: it is complete, nothing to recover')
     work = bag.parent / f'.{bag.name}.recovering'
-    if work.exists():
-        shutil.rmtree(work)  # left by an interrupted recovery: nothing of the user's in it
-    work.mkdir()
-    try:
-        # Read a copy: opening the damaged SQLite file would roll its hot journal back in place.
-        copy = work / source.name
-        shutil.copy2(source, copy)
-        journal = source.with_name(source.name + '-journal')
-        if journal.exists():
-            shutil.copy2(journal, work / journal.name)
-        topics: dict[str, RecoveredTopic] = {}
-        reader = mcap_messages if storage == 'mcap' else sqlite_messages
-        rebuilt_path = work / bag.name
-        with BagWriter(rebuilt_path, storage, compression_mode, compression_format,
-                       flush_period=None) as rebuilt:
-            for topic, timestamp, data in reader(copy, topics):
-                if not rebuilt.has_topic(topic):
-                    info = topics[topic]
-                    rebuilt.add_topic(topic, info.msgtype, info.offered_qos or None,
-                                      msgdef=info.msgdef, type_hash=info.type_hash)
-                rebuilt.write(topic, timestamp, data)
-            count = rebuilt.message_count
-        with Reader(rebuilt_path) as check:
-            if check.message_count != count:
-                raise FishSimError(f'recovered {count} messages but the rewritten bag holds '
-                                   f'{check.message_count}: {bag} left as it was')
-        source.rename(source.with_name(source.name + '.damaged'))
-        if journal.exists():
-            journal.rename(journal.with_name(journal.name + '.damaged'))
-        for item in rebuilt_path.iterdir():
-            item.rename(bag / item.name)
-    finally:
-        shutil.rmtree(work, ignore_errors=True)
+    with open_bag(bag) as source:
+        if work.exists():
+            shutil.rmtree(work)  # left by an interrupted recovery: nothing of the user's in it
+        work.mkdir()
+        try:
+            rebuilt_path = work / bag.name
+            count = _rewrite(source, rebuilt_path, compression_mode, compression_format)
+            with open_bag(rebuilt_path, unfinished_ok=False) as check:
+                if check.message_count != count:
+                    raise FishSimError(f'recovered {count} messages but the rewritten bag holds '
+                                       f'{check.message_count}: {bag} left as it was')
+            damaged = _damaged_files(source)
+            for file in damaged:
+                if keep_damaged:
+                    file.rename(file.with_name(file.name + '.damaged'))
+                else:
+                    file.unlink()
+            for item in rebuilt_path.iterdir():
+                item.rename(bag / item.name)
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
     return count

@@ -1,59 +1,33 @@
-"""`BagWriter`: a rosbag2 directory (MCAP or SQLite3) that stays readable after a crash."""
+"""`BagWriter`: a rosbag2 directory (MCAP or SQLite3) that stays readable after a crash.
+
+The directory is what rosbag2 Jazzy writes: `<dir>/<dir>.mcap` or `.db3` (fish_sim.bag.storage)
+and, on close, metadata.yaml version 9 with `ros_distro: jazzy` (fish_sim.bag.metadata). Type
+definitions and RIHS01 hashes come from rosbags' Jazzy type store.
+"""
 from __future__ import annotations
 
 import os
-import re
 import sys
 import time
 from pathlib import Path
 from types import TracebackType
 
-from rosbags.interfaces import (Connection, Qos, QosDurability, QosHistory, QosLiveliness,
-                                QosReliability, QosTime)
-from rosbags.rosbag2 import Writer, WriterError
-from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
-from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
-
+from fish_sim.bag.compression import compress_file, zstd_compress
+from fish_sim.bag.metadata import (INFINITE, TopicInfo, bag_information, information_text,
+                                   qos_profile, write_metadata)
+from fish_sim.bag.storage import McapStorage, Sqlite3Storage, import_mcap_writer
 from fish_sim.errors import FishSimError
 
-STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
-COMPRESSION_MODES = {'file': CompressionMode.FILE, 'message': CompressionMode.MESSAGE,
-                     'storage': CompressionMode.STORAGE}
-COMPRESSION_FORMATS = {'zstd': CompressionFormat.ZSTD}
-
-#: What DDS reports for an infinite deadline/lifespan/lease (2**63 - 1 ns), as rosbag2 writes it.
-INFINITE = QosTime(9223372036, 854775807)
+STORAGES = {'mcap': McapStorage, 'sqlite3': Sqlite3Storage}
+COMPRESSION_MODES = ('file', 'message', 'storage')
+COMPRESSION_FORMATS = ('zstd',)
 
 #: Offered QoS of a topic whose publishers are unknown: the project's DATA_QOS (reliable,
 #: volatile, keep-last 100), with the infinite durations a DDS publisher reports.
-DEFAULT_OFFERED_QOS = Qos(QosHistory.KEEP_LAST, 100, QosReliability.RELIABLE,
-                          QosDurability.VOLATILE, INFINITE, INFINITE, QosLiveliness.AUTOMATIC,
-                          INFINITE, False)
-
-_UNKNOWN_TYPE = re.compile(r"Type '([^']+)' is unknown")
-
-
-def _qos_time(duration) -> QosTime:
-    nanoseconds = duration.nanoseconds
-    if nanoseconds <= 0 or nanoseconds >= 2**63 - 1:  # 0 is the RMW default: infinite
-        return INFINITE
-    return QosTime(nanoseconds // 1_000_000_000, nanoseconds % 1_000_000_000)
-
-
-def to_rosbags_qos(profile) -> Qos:
-    """An rclpy QoSProfile (e.g. of `get_publishers_info_by_topic`) as rosbags' Qos.
-
-    rclpy's policy enums carry the rmw values, and so do rosbags' (both mirror rmw_qos_*_t).
-    A remote publisher's history is unknown and its depth 0: kept as is, like ros2 bag record.
-    """
-    if isinstance(profile, Qos):
-        return profile
-    return Qos(QosHistory(int(profile.history)), int(profile.depth),
-               QosReliability(int(profile.reliability)), QosDurability(int(profile.durability)),
-               _qos_time(profile.deadline), _qos_time(profile.lifespan),
-               QosLiveliness(int(profile.liveliness)),
-               _qos_time(profile.liveliness_lease_duration),
-               bool(profile.avoid_ros_namespace_conventions))
+DEFAULT_OFFERED_QOS = {
+    'history': 'keep_last', 'depth': 100, 'reliability': 'reliable', 'durability': 'volatile',
+    'deadline': dict(INFINITE), 'lifespan': dict(INFINITE), 'liveliness': 'automatic',
+    'liveliness_lease_duration': dict(INFINITE), 'avoid_ros_namespace_conventions': False}
 
 
 def _message_file(msgtype: str) -> Path | None:
@@ -67,32 +41,77 @@ def _message_file(msgtype: str) -> Path | None:
     return None
 
 
+def _nested_type(description) -> str | None:
+    """The message type a rosbags field description refers to (through arrays), if any."""
+    from rosbags.interfaces import Nodetype
+
+    kind, payload = description
+    if kind == Nodetype.NAME:
+        return payload
+    if kind in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+        return _nested_type(payload[0])
+    return None
+
+
 class TypeDefinitions:
     """Message definitions and RIHS01 hashes: rosbags' Jazzy store, then installed .msg files."""
 
     def __init__(self) -> None:
+        from rosbags.typesys import Stores, get_typestore
+
         self._store = get_typestore(Stores.ROS2_JAZZY)
 
     def definition(self, msgtype: str) -> tuple[str, str]:
         """(message definition text, RIHS01 type hash) of e.g. 'sensor_msgs/msg/JointState'."""
         if msgtype.count('/') != 2:
             raise FishSimError(f'bad message type {msgtype!r} (expected package/msg/Name)')
-        for _ in range(100):  # one more unknown nested type per round
-            try:
-                msgdef, _ = self._store.generate_msgdef(msgtype, ros_version=2)
-                return msgdef, self._store.hash_rihs01(msgtype)
-            except TypesysError as error:
-                missing = _UNKNOWN_TYPE.search(str(error))
-                path = _message_file(missing.group(1)) if missing else None
-                if path is None:
-                    raise FishSimError(
-                        f'no definition of message type {msgtype}: {error}') from None
-                self._store.register(get_types_from_msg(path.read_text(), missing.group(1)))
-        raise FishSimError(f'no definition of message type {msgtype}: too deeply nested')
+        self._register(msgtype)
+        msgdef, _ = self._store.generate_msgdef(msgtype, ros_version=2)
+        return msgdef, self._store.hash_rihs01(msgtype)
+
+    def _register(self, msgtype: str) -> None:
+        """Load msgtype and the types it nests that the store lacks from installed .msg files."""
+        from rosbags.typesys import get_types_from_msg
+
+        found: dict = {}
+        pending = [msgtype]
+        while pending:
+            name = pending.pop()
+            if name in self._store.types or name in found:
+                continue
+            path = _message_file(name) if name.count('/') == 2 else None
+            if path is None:
+                used = '' if name == msgtype else f' (a field of {msgtype})'
+                raise FishSimError(f'no definition of message type {name}{used}: neither in '
+                                   'rosbags\' Jazzy types nor installed')
+            types = get_types_from_msg(path.read_text(), name)
+            found.update(types)
+            pending.extend(nested for _, fields in types.values() for _, description in fields
+                           if (nested := _nested_type(description)) is not None)
+        if found:
+            self._store.register(found)
+
+
+def _compression(storage: str, mode: str | None, compression_format: str | None) -> str:
+    """The compression mode ('' for none), checked like ros2 bag record."""
+    if mode in (None, '', 'none'):
+        if compression_format not in (None, '', 'none'):
+            raise FishSimError('--compression-format needs a --compression-mode')
+        return ''
+    if mode not in COMPRESSION_MODES:
+        raise FishSimError(f'unknown compression mode {mode!r} '
+                           f'(choose from {", ".join(COMPRESSION_MODES)})')
+    if compression_format not in COMPRESSION_FORMATS:
+        raise FishSimError(f'compression mode {mode} needs --compression-format zstd, '
+                           f'got {compression_format!r}')
+    if mode == 'storage' and storage != 'mcap':
+        raise FishSimError('compression mode storage works with MCAP only (use file or '
+                           'message with sqlite3)')
+    return mode
 
 
 class BagWriter:
-    """A new rosbag2 directory, version 9, written by rosbags' Writer.
+    """A new rosbag2 directory, version 9, as rosbag2 Jazzy writes it.
 
     Data older than `flush_period` seconds is on disk (MCAP: the pending chunk is closed and
     flushed; SQLite3: the transaction is committed), so a killed process loses at most that
@@ -104,82 +123,83 @@ class BagWriter:
         self.path = Path(path)
         if storage not in STORAGES:
             raise FishSimError(f'unknown storage {storage!r} (choose from {", ".join(STORAGES)})')
-        if compression_mode in (None, '', 'none'):
-            if compression_format not in (None, '', 'none'):
-                raise FishSimError('--compression-format needs a --compression-mode')
-            mode = CompressionMode.NONE
-        else:
-            if compression_mode not in COMPRESSION_MODES:
-                raise FishSimError(f'unknown compression mode {compression_mode!r} '
-                                   f'(choose from {", ".join(COMPRESSION_MODES)})')
-            if compression_format not in COMPRESSION_FORMATS:
-                raise FishSimError(f'compression mode {compression_mode} needs '
-                                   f'--compression-format zstd, got {compression_format!r}')
-            mode = COMPRESSION_MODES[compression_mode]
-        if mode == CompressionMode.STORAGE and storage != 'mcap':
-            raise FishSimError('compression mode storage works with MCAP only (use file or '
-                               'message with sqlite3)')
+        self.compression_mode = _compression(storage, compression_mode, compression_format)
         if os.path.lexists(self.path):
             raise FishSimError(f'output {self.path} exists already: not overwriting it')
+        if storage == 'mcap':
+            import_mcap_writer()  # before anything is created
         self.storage = storage
         self.flush_period = flush_period
-        self._writer = Writer(self.path, version=9, storage_plugin=STORAGES[storage])
-        if mode != CompressionMode.NONE:
-            self._writer.set_compression(mode, COMPRESSION_FORMATS[compression_format])
         try:
-            self._writer.open()
-        except (WriterError, OSError) as error:
+            self.path.mkdir(parents=True)
+            file = self.path / f'{self.path.name}{STORAGES[storage].suffix}'
+            self._storage = McapStorage(file, self.compression_mode == 'storage') \
+                if storage == 'mcap' else Sqlite3Storage(file)
+        except (OSError, ValueError) as error:
             raise FishSimError(f'cannot create bag {self.path}: {error}') from None
         self._types = TypeDefinitions()
-        self._connections: dict[str, Connection] = {}
-        self._counts: dict[str, int] = {}
+        self._topics: dict[str, TopicInfo] = {}
+        self._first_ns, self._last_ns = 2**63 - 1, 0
         self._last_flush = time.monotonic()
         self._closed = False
 
     @property
     def message_count(self) -> int:
         """Messages written so far, all topics."""
-        return sum(self._counts.values())
+        return sum(topic.message_count for topic in self._topics.values())
 
     @property
     def topic_counts(self) -> dict[str, int]:
         """Messages written so far per topic."""
-        return dict(self._counts)
+        return {name: topic.message_count for name, topic in self._topics.items()}
 
     def has_topic(self, topic: str) -> bool:
-        return topic in self._connections
+        return topic in self._topics
 
     def add_topic(self, topic: str, msgtype: str, offered_qos: list | None = None, *,
-                  msgdef: str | None = None, type_hash: str | None = None) -> None:
-        """Declare a topic before writing to it.
+                  msgdef: str | None = None, type_hash: str | None = None,
+                  encoding: str | None = None) -> None:
+        """Declare a topic before writing to it (a topic without messages stays in the bag).
 
-        offered_qos: the publishers' QoS (rclpy QoSProfile or rosbags Qos), one per publisher,
-        stored as rosbag2's offered_qos_profiles; None -> DEFAULT_OFFERED_QOS. msgdef and
-        type_hash default to the installed definition of msgtype.
+        offered_qos: the publishers' QoS (rclpy QoSProfiles or rosbag2 QoS dicts), one per
+        publisher, stored as rosbag2's offered_qos_profiles; None -> DEFAULT_OFFERED_QOS.
+        msgdef and type_hash default to the installed definition of msgtype; a given msgdef of
+        a type that is not installed gets an empty hash (rosbag2 allows it). encoding of msgdef:
+        'ros2msg' or 'ros2idl' (default: from its text).
         """
         if self._closed:
             raise FishSimError(f'bag {self.path} is closed')
-        if topic in self._connections:
+        if topic in self._topics:
             raise FishSimError(f'topic {topic} was added to {self.path} already')
         if msgdef is None or type_hash is None:
-            known_msgdef, known_hash = self._types.definition(msgtype)
-            msgdef = msgdef or known_msgdef
-            type_hash = type_hash or known_hash
-        profiles = [to_rosbags_qos(p) for p in offered_qos] if offered_qos else [
-            DEFAULT_OFFERED_QOS]
-        self._connections[topic] = self._writer.add_connection(
-            topic, msgtype, msgdef=msgdef, rihs01=type_hash, offered_qos_profiles=profiles)
-        self._counts[topic] = 0
+            try:
+                known_msgdef, known_hash = self._types.definition(msgtype)
+            except FishSimError:
+                if msgdef is None:
+                    raise
+                known_msgdef, known_hash = msgdef, ''
+            msgdef = msgdef if msgdef is not None else known_msgdef
+            type_hash = type_hash if type_hash is not None else known_hash
+        if encoding is None:
+            encoding = 'ros2idl' if msgdef.startswith('=' * 80 + '\nIDL: ') else 'ros2msg'
+        profiles = [qos_profile(p) for p in offered_qos] if offered_qos else [
+            dict(DEFAULT_OFFERED_QOS)]
+        info = TopicInfo(topic, msgtype, profiles, type_hash, 0, msgdef, encoding)
+        self._storage.add_topic(info)
+        self._topics[topic] = info
 
     def write(self, topic: str, timestamp_ns: int, raw: bytes) -> None:
         """One serialized (CDR) message, stamped `timestamp_ns` [ns since the epoch]."""
-        connection = self._connections.get(topic)
-        if connection is None:
+        info = self._topics.get(topic)
+        if info is None:
             raise FishSimError(f'topic {topic} was not added to {self.path}')
         if self._closed:
             raise FishSimError(f'bag {self.path} is closed')
-        self._writer.write(connection, timestamp_ns, raw)
-        self._counts[topic] += 1
+        self._storage.write(topic, timestamp_ns,
+                            zstd_compress(raw) if self.compression_mode == 'message' else raw)
+        info.message_count += 1
+        self._first_ns = min(self._first_ns, timestamp_ns)
+        self._last_ns = max(self._last_ns, timestamp_ns)
         self.flush_if_due()
 
     def flush_if_due(self) -> None:
@@ -190,23 +210,26 @@ class BagWriter:
     def flush(self) -> None:
         """Put everything written so far on disk, where a recovery can find it."""
         self._last_flush = time.monotonic()
-        storage = self._writer.storage
-        if self._closed or storage is None:
-            return
-        if self.storage == 'mcap':
-            # rosbags keeps the current chunk (up to 1 MiB) in memory: close it early.
-            if storage.chunk.msgs:
-                storage.close_chunk()
-            storage.bio.flush()
-        else:
-            storage.conn.commit()
+        if not self._closed:
+            self._storage.flush()
 
     def close(self) -> None:
         """Finish the storage file and write metadata.yaml; a second call does nothing."""
         if self._closed:
             return
         self._closed = True
-        self._writer.close()
+        file = self._storage.path
+        mode = self.compression_mode
+        name = file.name + '.zstd' if mode == 'file' else file.name
+        information = bag_information(
+            self.storage, [name], list(self._topics.values()), self._first_ns, self._last_ns,
+            compression_mode=mode if mode in ('file', 'message') else '',
+            compression_format='zstd' if mode in ('file', 'message') else '')
+        self._storage.close(information_text(information))
+        if mode == 'file':
+            compress_file(file, file.with_name(name))
+            file.unlink()
+        write_metadata(self.path, information)
 
     def __enter__(self) -> BagWriter:
         return self
