@@ -111,8 +111,9 @@ def test_duration_counts_from_the_first_matched_topic(ros, tmp_path):
     ros.spin_for(2.0)  # ... and waits for the nodes: the time that must not count
     assert recorder.alive() and live_count(bag) <= 0
     ros.start('controller_node', params={'rate': 100.0})
-    ros.spin_until(lambda: ros.node.count_subscribers(f'/{COMMAND_TOPIC}') >= 1, 20.0,
-                   'the recorder on the commands')
+    # (A recorder that counted from start-up has stopped by now: the assertions say so.)
+    ros.spin_until(lambda: ros.node.count_subscribers(f'/{COMMAND_TOPIC}') >= 1
+                   or not recorder.alive(), 20.0, 'the recorder on the commands')
     ros.start('sim_node')
     ros.spin_until(lambda: not recorder.alive(), seconds + 30.0, 'the recorder to stop')
     assert recorder.stop() == 0, recorder.log()
