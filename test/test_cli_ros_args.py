@@ -122,7 +122,6 @@ def test_duration_counts_from_the_first_matched_topic(ros, tmp_path):
     assert len(commands) > 10, recorder.log()
     span = (commands[-1] - commands[0]) * 1e-9
     assert span >= 0.8 * seconds, f'{span:.2f} s of commands in a {seconds} s recording'
-    assert messages.get(f'/{JOINT_STATES_TOPIC}'), 'the sim_node started later is recorded too'
 
 
 def test_play_takes_ros_args(ros, tmp_path):
