@@ -340,8 +340,8 @@ WITHOUT_MCAP = ('import sys; sys.modules["mcap"] = None; from fish_sim import cl
 
 
 def test_commands_run_without_mcap(tmp_path):
-    """Only `record --recover` of an MCAP bag needs the mcap package; without it, that is a
-    one-line error and every other command still starts."""
+    """Reading and writing MCAP need the mcap package; without it, `record --recover` of an
+    MCAP bag is a one-line error and every other command still starts."""
     python = sys.executable
     bag = tmp_path / 'killed'
     bag.mkdir()
