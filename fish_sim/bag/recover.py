@@ -40,6 +40,18 @@ def _damaged_files(source: Bag) -> list[Path]:
     return files
 
 
+def _swap_in(rebuilt: Path, bag: Path, damaged: list[Path], keep_damaged: bool) -> None:
+    """Replace the damaged files by the rebuilt bag; a crash at any step leaves either the
+    damaged data (as `.damaged`) or the complete bag, whose metadata.yaml comes last."""
+    for file in damaged:
+        file.rename(file.with_name(file.name + '.damaged'))
+    for item in sorted(rebuilt.iterdir(), key=lambda item: item.name == METADATA_FILE):
+        item.rename(bag / item.name)
+    if not keep_damaged:
+        for file in damaged:
+            file.with_name(file.name + '.damaged').unlink()
+
+
 def recover(bag, compression_mode: str | None = None, compression_format: str | None = None,
             keep_damaged: bool = False) -> int:
     """Rewrite the readable part of `bag` as a complete bag in place; returns its message count.
@@ -53,25 +65,19 @@ def recover(bag, compression_mode: str | None = None, compression_format: str | 
     if (bag / METADATA_FILE).exists():
         raise FishSimError(f'{bag} has a {METADATA_FILE}: it is complete, nothing to recover')
     work = bag.parent / f'.{bag.name}.recovering'
-    with open_bag(bag) as source:
-        if work.exists():
-            shutil.rmtree(work)  # left by an interrupted recovery: nothing of the user's in it
-        work.mkdir()
-        try:
-            rebuilt_path = work / bag.name
-            count = _rewrite(source, rebuilt_path, compression_mode, compression_format)
-            with open_bag(rebuilt_path, unfinished_ok=False) as check:
-                if check.message_count != count:
-                    raise FishSimError(f'recovered {count} messages but the rewritten bag holds '
-                                       f'{check.message_count}: {bag} left as it was')
+    try:
+        with open_bag(bag) as source:
+            if work.exists():
+                shutil.rmtree(work)  # left by an interrupted recovery: nothing of the user's
+            work.mkdir()
+            rebuilt = work / bag.name
+            count = _rewrite(source, rebuilt, compression_mode, compression_format)
             damaged = _damaged_files(source)
-            for file in damaged:
-                if keep_damaged:
-                    file.rename(file.with_name(file.name + '.damaged'))
-                else:
-                    file.unlink()
-            for item in rebuilt_path.iterdir():
-                item.rename(bag / item.name)
-        finally:
-            shutil.rmtree(work, ignore_errors=True)
+        with open_bag(rebuilt, unfinished_ok=False) as check:
+            if check.message_count != count:
+                raise FishSimError(f'recovered {count} messages but the rewritten bag holds '
+                                   f'{check.message_count}: {bag} left as it was')
+        _swap_in(rebuilt, bag, damaged, keep_damaged)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
     return count
