@@ -37,11 +37,11 @@ def one_line(error: BaseException) -> str:
 def _mcap():
     """The mcap reading modules, or FishSimError if the package is missing."""
     try:
-        from mcap import exceptions, reader, records, stream_reader
+        from mcap import reader, records, stream_reader
     except ImportError:
         raise FishSimError('reading MCAP needs the mcap package: '
                            'pip install -r requirements.txt') from None
-    return reader, records, stream_reader, exceptions
+    return reader, records, stream_reader
 
 
 def _topic_of(channel, schema) -> TopicInfo:
@@ -78,7 +78,7 @@ class _McapFile:
             raise
 
     def _summary(self):
-        reader, _, _, _ = _mcap()
+        reader, _, _ = _mcap()
         try:
             self._reader = reader.make_reader(self._stream)
             return self._reader.get_summary()
@@ -99,7 +99,7 @@ class _McapFile:
     def _scan(self, topics: set[str] | None) -> Iterator[RawMessage]:
         """Every message in file order; counts them into self.topics on the way. A complete
         file must parse to its end; an unfinished one ends where a record is cut."""
-        _, records, stream_reader, _ = _mcap()
+        _, records, stream_reader = _mcap()
         schemas, channels = {}, {}
         counting = not self.topics
         self._stream.seek(0)

@@ -172,17 +172,19 @@ def read_metadata(directory: Path) -> dict:
     try:
         information = yaml.safe_load((directory / METADATA_FILE).read_text())
         information = information['rosbag2_bagfile_information']
-        for key in ('version', 'storage_identifier', 'relative_file_paths',
-                    'topics_with_message_count'):
-            information[key]
-        for entry in information['topics_with_message_count']:
-            entry['topic_metadata']['name'], entry['topic_metadata']['type']
+        missing = [key for key in ('version', 'storage_identifier', 'relative_file_paths',
+                                   'topics_with_message_count') if key not in information]
+        missing += [f'the name or type of topic {index}' for index, entry in enumerate(
+            information.get('topics_with_message_count') or [])
+            if not {'name', 'type'} <= set(entry['topic_metadata'])]
     except OSError as error:
         raise FishSimError(f'{where}: {error.strerror}') from None
     except yaml.YAMLError as error:
         raise FishSimError(f'{where} is not valid YAML: {_one_line(error)}') from None
     except (KeyError, TypeError) as error:
-        raise FishSimError(f'{where} lacks {_one_line(error)}') from None
+        raise FishSimError(f'{where} is not rosbag2 metadata ({_one_line(error)})') from None
+    if missing:
+        raise FishSimError(f'{where} lacks {", ".join(missing)}')
     if information['version'] > VERSION:
         raise FishSimError(f'{where} has version {information["version"]}, this reader knows '
                            f'up to {VERSION}')
