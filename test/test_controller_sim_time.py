@@ -1,0 +1,78 @@
+"""controller_node keeps its rate on simulated time, for a /clock coarser or finer than it."""
+from __future__ import annotations
+
+import time
+
+import pytest
+from rosgraph_msgs.msg import Clock
+from trajectory_msgs.msg import JointTrajectory
+
+from fish_sim.ros_common import COMMAND_TOPIC
+
+RATE = 200.0
+PERIOD_NS = int(1e9 / RATE)
+
+
+def _stamp_ns(message: JointTrajectory) -> int:
+    return message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
+
+
+def _drive_clock(ros, received: list, clock_rate: float, seconds: float, start_ns: int) -> int:
+    """Step /clock from start_ns by 1/clock_rate, each step once its commands arrived (so this
+    test's subscriber never falls behind); returns the last time [ns]."""
+    clock = ros.node.create_publisher(Clock, '/clock', 10)
+    ros.wait_for_subscribers(clock)
+    step_ns = int(1e9 / clock_rate)
+
+    def answered(time_ns: int) -> bool:
+        return bool(received) and _stamp_ns(received[-1]) > time_ns - PERIOD_NS
+
+    time_ns = start_ns
+    for _ in range(round(seconds * clock_rate)):
+        time_ns += step_ns
+        message = Clock()
+        message.clock.sec, message.clock.nanosec = divmod(time_ns, 1_000_000_000)
+        give_up = time.monotonic() + 15.0
+        while not answered(time_ns):  # /clock is best effort: send again until answered
+            assert time.monotonic() < give_up, f'no command for t = {time_ns} ns'
+            clock.publish(message)
+            wait = time.monotonic() + 0.25
+            while time.monotonic() < wait and not answered(time_ns):
+                ros.executor.spin_once(timeout_sec=0.005)
+    return time_ns
+
+
+@pytest.mark.parametrize('clock_rate, seconds', [(40.0, 2.0), (1000.0, 0.5)])
+def test_commands_at_rate_for_any_clock(ros, clock_rate, seconds):
+    """Every grid point t_k = t_0 + k/rate that the clock passed is sent once, in order,
+    stamped t_k: 200 commands a simulated second whether /clock ticks at 40 Hz or at 1 kHz."""
+    received = ros.collect(JointTrajectory, COMMAND_TOPIC)
+    proc = ros.start('controller_node', '-p', 'use_sim_time:=true', '-p', f'rate:={RATE}')
+    ros.wait_for_publishers(COMMAND_TOPIC)
+    start_ns = 1_000_000_000
+    end_ns = _drive_clock(ros, received, clock_rate, seconds, start_ns)
+    ros.spin_until(lambda: received and _stamp_ns(received[-1]) >= end_ns - PERIOD_NS,
+                   what='the last period of commands')
+    stamps = [_stamp_ns(message) for message in received]
+    assert stamps == sorted(set(stamps)), 'commands out of order or repeated'
+    # From the first command on, no grid point is missing up to the clock's last time.
+    expected = list(range(stamps[0], end_ns + 1, PERIOD_NS))
+    assert stamps == expected
+    assert len(stamps) >= (seconds - 0.1) * RATE  # the clock's span, less the start-up
+    assert proc.stop() == 0, proc.log()
+
+
+def test_clock_jump_is_not_filled(ros):
+    """A jump forward of more than a second is announced once and not filled with commands."""
+    received = ros.collect(JointTrajectory, COMMAND_TOPIC)
+    proc = ros.start('controller_node', '-p', 'use_sim_time:=true')
+    ros.wait_for_publishers(COMMAND_TOPIC)
+    _drive_clock(ros, received, 100.0, 0.5, 1_000_000_000)
+    end_ns = _drive_clock(ros, received, 100.0, 0.5, 60_000_000_000)
+    ros.spin_until(lambda: received and _stamp_ns(received[-1]) >= end_ns - PERIOD_NS,
+                   what='commands after the jump')
+    ros.wait_for_log(proc, 'clock jumped forward')
+    stamps = [_stamp_ns(message) for message in received]
+    assert not any(2_000_000_000 < stamp < 60_000_000_000 for stamp in stamps)
+    assert proc.log().count('clock jumped forward') == 1
+    assert proc.stop() == 0, proc.log()
