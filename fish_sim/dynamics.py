@@ -268,6 +268,8 @@ class DynamicState(NamedTuple):
     large_deflection: bool  # |phi| > SMALL_DEFLECTION_LIMIT
     frequency_ratio_exceeded: bool  # f/f_n > QUASI_STATIC_FREQUENCY_RATIO (f known)
     steady: bool  # periodic steady state reached (batch: per case; stepper: last two cycles)
+    #: N = -c*v_rel*|v_rel| [N], the water's force along the plate normal (model.plate_force)
+    normal_force: float
 
 
 # --- the per-sample path (pure math) ------------------------------------------------------------
@@ -538,6 +540,7 @@ class DynamicFin:
             frequency_ratio_exceeded=(
                 frequency > QUASI_STATIC_FREQUENCY_RATIO * self._natural_frequency),
             steady=self._steady,
+            normal_force=-drag,
         )
 
 
@@ -689,6 +692,7 @@ def _outputs(c: _Coefficients, theta, theta_dot, theta_ddot, phi, phi_dot) -> di
         drive_torque=_drive_torque(c.hinge_inertia, c.inertia, c.first_moment_arm, c.lever_arm,
                                    cos_phi, sin_phi, theta_dot, theta_ddot, phi_dot, phi_ddot,
                                    resistance),
+        normal_force=-drag,  # N [N]
     )
 
 

@@ -117,6 +117,9 @@ class FinState(NamedTuple):
     drive_torque: float  # tau_drive = -r*(F_m + F_D) [N*m] about +z at the peduncle joint
     large_deflection: bool  # |phi| > SMALL_DEFLECTION_LIMIT
     multiple_roots: bool  # eq. (8) had more than one root; the smallest |phi| was taken
+    #: N = -c*v*|v| [N]: the water's force on the plate along its normal n_f (plate_force);
+    #: F_T = N*sin(alpha) (eq. 9) and F_D = N*cos(phi) (eq. 5) are its two projections
+    normal_force: float
 
 
 def _check_finite(name: str, value: float) -> None:
@@ -303,6 +306,7 @@ def fin_state(params: FinParameters, theta: float, theta_dot: float,
         -r * (inertia_force + resistance),  # tau_drive, torque the drive applies [N*m]
         abs(phi) > SMALL_DEFLECTION_LIMIT,  # large_deflection
         multiple,  # multiple_roots
+        -drag_magnitude,  # normal_force N [N]
     )
 
 
@@ -518,7 +522,22 @@ def fin_response(params: FinParameters | dict, theta, theta_dot, theta_ddot) -> 
         drive_torque=np.broadcast_to(drive_torque, shape),
         large_deflection=np.abs(phi) > SMALL_DEFLECTION_LIMIT,
         multiple_roots=multiple,
+        normal_force=np.broadcast_to(-drag_magnitude, shape),
     )
+
+
+def plate_force(normal_force, alpha):
+    """The water's force on the fin as one vector in base_link axes, (F_x, F_y) [N].
+
+    F_h = N*n_f with n_f = (sin(alpha), -cos(alpha)) the plate's normal (alpha = theta + phi,
+    eq. 3; positive theta swings the tail toward -y) and N = -c*v*|v| (eqs. 5, 9). Its
+    x-component is the thrust F_T = N*sin(alpha) (eq. 9); its component along the fin centre's
+    direction of motion e_theta = (sin(theta), -cos(theta)) is the resistance
+    F_D = N*cos(phi) (eq. 5), since n_f . e_theta = cos(phi). Applied at the fin centre
+    p = r*(-cos(theta), -sin(theta)) from the peduncle joint, its moment about the joint is
+    p x F_h = r*F_D [N*m] about +z. Floats or arrays.
+    """
+    return normal_force * np.sin(alpha), -normal_force * np.cos(alpha)
 
 
 class CycleStatistics(NamedTuple):

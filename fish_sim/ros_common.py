@@ -8,12 +8,13 @@ from types import FrameType
 from typing import Callable
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import (FloatingPointRange, ParameterDescriptor, ParameterEvent,
+                                SetParametersResult)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 #: Reliable, keep-last 100 (msg_docs/topics.md): a recorder that falls behind for a moment
 #: loses nothing.
@@ -26,6 +27,13 @@ WRENCH_TOPIC = 'fin/wrench'
 #: Latched (transient-local) rcl_interfaces/msg/ParameterEvent: each node's full parameter set at
 #: start-up and after every accepted change, so a bag started late still holds the values in force.
 NODE_PARAMETERS_TOPIC = 'node_parameters'
+#: Latched like robot_description; a late subscriber also gets the last few sets, each stamped,
+#: so the values in force before it joined are known.
+NODE_PARAMETERS_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+                                 reliability=ReliabilityPolicy.RELIABLE,
+                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: The aggregator's topic, where every ROS driver publishes its diagnostic_msgs/DiagnosticArray.
+DIAGNOSTICS_TOPIC = '/diagnostics'
 
 #: [s] how long the spin loop may block before it looks at the stop-signal flag again.
 SIGNAL_POLL_PERIOD = 0.1
@@ -61,8 +69,35 @@ def set_result(reason: str | None) -> SetParametersResult:
     return SetParametersResult(successful=False, reason=reason)
 
 
-def string_descriptor(description: str) -> ParameterDescriptor:
-    return ParameterDescriptor(description=description)
+def string_descriptor(description: str, *, read_only: bool = False,
+                      choices: tuple[str, ...] = ()) -> ParameterDescriptor:
+    """A string parameter; `choices` are listed in additional_constraints (the on-set callback
+    enforces them: rclpy does not read that field)."""
+    constraints = f'one of: {", ".join(choices)}' if choices else ''
+    return ParameterDescriptor(description=description, read_only=read_only,
+                               additional_constraints=constraints)
+
+
+class ParameterSnapshots:
+    """Publishes the node's whole parameter set on NODE_PARAMETERS_TOPIC (latched).
+
+    One rcl_interfaces/msg/ParameterEvent per publish: stamp = the node clock, node = the fully
+    qualified node name, new_parameters = every declared parameter with its current value.
+    Call publish() once all parameters are declared and after every accepted change.
+    """
+
+    def __init__(self, node: Node) -> None:
+        self._node = node
+        self._publisher = node.create_publisher(ParameterEvent, NODE_PARAMETERS_TOPIC,
+                                                NODE_PARAMETERS_QOS)
+
+    def publish(self) -> None:
+        node = self._node
+        names = sorted(node.list_parameters([], 0).names)
+        event = ParameterEvent(
+            stamp=node.get_clock().now().to_msg(), node=node.get_fully_qualified_name(),
+            new_parameters=[p.to_parameter_msg() for p in node.get_parameters(names)])
+        self._publisher.publish(event)
 
 
 class StartupError(ValueError):

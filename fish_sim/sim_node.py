@@ -18,10 +18,10 @@ from trajectory_msgs.msg import JointTrajectory
 
 from fish_sim.dynamics import (QUASI_STATIC_FREQUENCY_RATIO, DynamicFin, DynamicParameters,
                                natural_frequency)
-from fish_sim.model import SMALL_DEFLECTION_LIMIT, FinParameters, fin_state
-from fish_sim.ros_common import (COMMAND_TOPIC, DATA_QOS, JOINT_STATES_TOPIC, WRENCH_TOPIC,
-                                 StartupError, float_descriptor, run_node, set_result,
-                                 string_descriptor)
+from fish_sim.model import SMALL_DEFLECTION_LIMIT, FinParameters, fin_state, plate_force
+from fish_sim.ros_common import (COMMAND_TOPIC, DATA_QOS, DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC,
+                                 WRENCH_TOPIC, ParameterSnapshots, StartupError,
+                                 float_descriptor, run_node, set_result, string_descriptor)
 
 #: Model parameters: ROS name == FinParameters field -> (description, upper bound). All are > 0.
 MODEL_PARAMETERS = {
@@ -34,8 +34,11 @@ MODEL_PARAMETERS = {
     'joint_stiffness': ('k: torsional stiffness of the fin joint [N*m/rad], > 0', 1.0e6),
 }
 
+#: Names fixed for the node's life (read_only): frames and joints are wired into TF, URDF and
+#: every subscriber, so a change at runtime would silently break them.
 NAME_PARAMETERS = {
-    'frame_id': ('base_link', 'frame of fin/wrench (REP-103 body frame) [-], non-empty'),
+    'frame_id': ('peduncle_mount', 'frame of fin/wrench [-], non-empty: origin at the peduncle '
+                 'joint, axes parallel to base_link (x forward, y left, z up)'),
     'peduncle_joint': ('peduncle_joint', 'driven joint name expected in commands [-], non-empty'),
     'fin_joint': ('caudal_fin_joint',
                   'name of the passive fin joint in joint_states [-], non-empty, '
@@ -56,8 +59,7 @@ DYNAMIC_PARAMETERS = {
 #: [s] wall time between two warnings about dropped commands of the same kind.
 DROP_WARNING_PERIOD = 1.0
 
-DIAGNOSTICS_TOPIC = 'fin/diagnostics'
-#: [s] node-clock period of fin/diagnostics (validity flags, natural frequency).
+#: [s] node-clock period of the /diagnostics status (validity flags, natural frequency).
 DIAGNOSTICS_PERIOD = 1.0
 
 
@@ -126,12 +128,13 @@ class SimNode(Node):
             self.declare_parameter(name, float(getattr(defaults, name)),
                                    float_descriptor(description, 0.0, high))
         for name, (default, description) in NAME_PARAMETERS.items():
-            self.declare_parameter(name, default, string_descriptor(description))
+            self.declare_parameter(name, default, string_descriptor(description, read_only=True))
         self.declare_parameter('command_timeout', 0.5, float_descriptor(
             'warn once when no command arrived for this long [s], > 0', 0.0, 3600.0))
         self.declare_parameter('joint_model', 'quasi_static', string_descriptor(
             'fin-joint model [-]: quasi_static (the paper, eq. 8) or dynamic (joint ODE with '
-            'added mass, inertia, damping and fin rate; msg_docs/dynamics.md)'))
+            'added mass, inertia, damping and fin rate; msg_docs/dynamics.md)',
+            choices=JOINT_MODELS))
         for name, (description, default, high) in DYNAMIC_PARAMETERS.items():
             self.declare_parameter(name, default, float_descriptor(description, 0.0, high))
         # Values from a params file or -p passed the descriptors only: check them like a set.
@@ -156,6 +159,8 @@ class SimNode(Node):
         self._watchdog = self.create_timer(self._timeout / 4.0, self.on_watchdog)
         self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self.create_timer(DIAGNOSTICS_PERIOD, self.on_diagnostics_timer)
+        self._snapshots = ParameterSnapshots(self)
+        self._snapshots.publish()
 
     # --- parameters ------------------------------------------------------------------------
 
@@ -212,6 +217,7 @@ class SimNode(Node):
         self._dynamic_fin.set_parameters(self._dynamic)
         if self._joint_model != old_model:
             self._previous = None
+        self._snapshots.publish()
         changed = ', '.join(f'{p.name}={p.value}' for p in parameters)
         self._log_natural_frequency(f'parameters set: {changed}; ')
 
@@ -333,15 +339,17 @@ class SimNode(Node):
         joints.effort = [state.drive_torque, state.joint_torque]  # [N*m] about +z
         wrench = WrenchStamped()
         wrench.header.stamp = command.stamp
-        wrench.header.frame_id = self._frame_id
-        wrench.wrench.force.x = state.thrust  # F_T [N], eq. (9), + forward
-        wrench.wrench.force.y = -state.resistance  # F_D [N] acts along e_theta ~ -y
-        wrench.wrench.torque.z = self._fin.lever_arm * state.resistance  # r*F_D [N*m] about +z
+        wrench.header.frame_id = self._frame_id  # origin at the peduncle joint
+        # The water's force on the fin, N*n_f (model.plate_force): force.x = F_T (eq. 9), its
+        # component along e_theta is F_D (eq. 5); its moment about the joint r*F_D [N*m], +z.
+        force = wrench.wrench.force
+        force.x, force.y = plate_force(state.normal_force, state.alpha)
+        wrench.wrench.torque.z = self._fin.lever_arm * state.resistance
         self._joint_states.publish(joints)
         self._wrench.publish(wrench)
 
     def on_diagnostics_timer(self) -> None:
-        """fin/diagnostics: the model's validity over the last period (msg_docs/dynamics.md)."""
+        """/diagnostics: the model's validity over the last period (msg_docs/dynamics.md)."""
         validity = self._validity
         f_n = natural_frequency(self._dynamic)
         ratio = validity.drive_frequency / f_n
@@ -357,7 +365,7 @@ class SimNode(Node):
         steady = self._dynamic_fin.steady if self._joint_model == 'dynamic' else True
         status = DiagnosticStatus(
             level=DiagnosticStatus.WARN if problems else DiagnosticStatus.OK,
-            name=f'{self.get_name()}: fin model', hardware_id=self._fin_joint,
+            name=f'{self.get_fully_qualified_name()}: fin model', hardware_id=self._fin_joint,
             message='; '.join(problems) if problems else 'within the model\'s assumptions')
         status.values = [KeyValue(key=key, value=str(value)) for key, value in (
             ('joint_model', self._joint_model),

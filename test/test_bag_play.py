@@ -14,7 +14,7 @@ from trajectory_msgs.msg import JointTrajectory
 from fish_sim import cli
 from fish_sim.bag.player_node import Player, PlayOptions, open_bag
 from fish_sim.bag.writer import BagWriter
-from fish_sim.model import FinParameters, fin_state
+from fish_sim.model import FinParameters, fin_state, plate_force
 from ros_harness import RosHarness
 from test_bag_record import (PROJECT_TOPICS, plain, read_bag, start_recorder,
                              wait_for_live_count)
@@ -127,7 +127,8 @@ def test_replayed_commands_into_a_stiffer_fin(ros, tmp_path, recorded):
         assert list(joints.effort) == pytest.approx([state.drive_torque, state.joint_torque],
                                                     **close)
         assert wrench.wrench.force.x == pytest.approx(state.thrust, **close)
-        assert wrench.wrench.force.y == pytest.approx(-state.resistance, **close)
+        assert wrench.wrench.force.y == pytest.approx(
+            plate_force(state.normal_force, state.alpha)[1], **close)
         assert wrench.wrench.torque.z == pytest.approx(fin.lever_arm * state.resistance, **close)
         old_phi = recorded_phi.get(stamp_ns(joints))
         if old_phi is not None and abs(old_phi) > 1e-3:

@@ -146,6 +146,7 @@ def test_colcon_build_installs_runnable_nodes(ros, tmp_path, monkeypatch):
     message.header.stamp.sec = 42
     publisher.publish(message)
     ros.spin_until(lambda: any(w.header.stamp.sec == 42 for w in wrenches), what='the wrench')
-    # v = r*theta_dot > 0, so F_D < 0 (eq. 5) and force.y = -F_D > 0 (msg_docs/topics.md).
+    # v = r*theta_dot > 0: the plate-normal force N = -c*v*|v| < 0 and force.y = -N*cos(alpha)
+    # > 0, the water pushing the fin back toward +y (msg_docs/topics.md).
     assert wrenches[-1].wrench.force.y > 0.0
     assert sim.stop(signal.SIGINT) == 0

@@ -10,7 +10,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from fish_sim.dynamics import DynamicFin, DynamicParameters
-from fish_sim.model import FinParameters, fin_state
+from fish_sim.model import FinParameters, fin_state, plate_force
 
 
 def stamp_ns(message) -> int:
@@ -21,7 +21,7 @@ def test_joint_model_switch_at_runtime_follows_dynamic_model(ros):
     commands = ros.collect(JointTrajectory, 'peduncle/command')
     joints = ros.collect(JointState, 'joint_states')
     wrenches = ros.collect(WrenchStamped, 'fin/wrench')
-    diagnostics = ros.collect(DiagnosticArray, 'fin/diagnostics')
+    diagnostics = ros.collect(DiagnosticArray, '/diagnostics')
     ros.start('sim_node')
     ros.start('controller_node', params={'rate': 500.0})
     ros.spin_until(lambda: len(joints) > 100, what='quasi-static outputs')
@@ -74,7 +74,8 @@ def test_joint_model_switch_at_runtime_follows_dynamic_model(ros):
         assert message.effort[0] == pytest.approx(state.drive_torque, rel=1e-9, abs=1e-15)
         wrench = wrench_by_stamp[stamp_ns(message)].wrench
         assert wrench.force.x == pytest.approx(state.thrust, rel=1e-9, abs=1e-15)
-        assert wrench.force.y == pytest.approx(-state.resistance, rel=1e-9, abs=1e-15)
+        assert wrench.force.y == pytest.approx(plate_force(state.normal_force, state.alpha)[1],
+                                               rel=1e-9, abs=1e-15)
         # msg_docs/topics.md: torque.z = r*F_D, r = l + b/2, in either joint model.
         assert wrench.torque.z == pytest.approx(fin.lever_arm * state.resistance, rel=1e-9,
                                                 abs=1e-15)
@@ -97,7 +98,7 @@ def test_joint_model_switch_at_runtime_follows_dynamic_model(ros):
 def test_diagnostics_warn_past_resonance(ros):
     """Quasi-static model driven past its validity: k = 0.02 N*m/rad (f_n = 1.75 Hz) at f = 2 Hz
     gives f/f_n = 1.14 > 0.5, and eq. (8) puts |phi| up to 0.70 rad, past the 0.35 rad limit."""
-    diagnostics = ros.collect(DiagnosticArray, 'fin/diagnostics')
+    diagnostics = ros.collect(DiagnosticArray, '/diagnostics')
     ros.start('sim_node', params={'joint_stiffness': 0.02})
     ros.start('controller_node', params={'frequency': 2.0})
     ros.spin_until(lambda: len(diagnostics) >= 3, what='diagnostics')

@@ -15,6 +15,7 @@ from fish_sim.model import (
     fin_response,
     fin_state,
     peduncle_kinematics,
+    plate_force,
     simulate_cycles,
     solve_deflection,
 )
@@ -33,7 +34,7 @@ AGREEMENT_CASES = [
 ]
 
 STATE_FIELDS = ('phi', 'alpha', 'velocity', 'inertia_force', 'resistance', 'joint_torque',
-                'thrust', 'power', 'drive_torque')
+                'thrust', 'power', 'drive_torque', 'normal_force')
 
 
 def one_cycle(amplitude: float, frequency: float, stiffness: float, samples: int = 2000,
@@ -431,3 +432,24 @@ def test_vector_solver_equals_scalar_solver_on_hard_inputs(monkeypatch):
             assert multiple[index] == expected[1], index
         assert np.any(multiple) == (gammas is folded)
     assert fallbacks  # the safeguarded path did run
+
+
+@pytest.mark.parametrize('neutral_angle', [0.0, 0.5])
+def test_plate_force_is_one_vector_whose_projections_are_the_papers_pair(neutral_angle):
+    """F_h = N*n_f: x-component F_T (eq. 9), component along e_theta F_D (eq. 5), moment
+    about the peduncle joint r*F_D, and normal to the plate (no component along the fin)."""
+    params = FinParameters(joint_stiffness=0.05)
+    t = np.linspace(0.0, 1.0, 400, endpoint=False)
+    theta, theta_dot, theta_ddot = peduncle_kinematics(t, math.pi / 4, 1.5, neutral_angle)
+    state = fin_response(params, theta, theta_dot, theta_ddot)
+    force_x, force_y = plate_force(state.normal_force, state.alpha)
+    assert np.allclose(force_x, state.thrust, rtol=1e-12, atol=1e-15)
+    along_motion = force_x * np.sin(theta) - force_y * np.cos(theta)  # F . e_theta
+    assert np.allclose(along_motion, state.resistance, rtol=1e-12, atol=1e-15)
+    r = params.lever_arm
+    fin_x, fin_y = -r * np.cos(theta), -r * np.sin(theta)  # fin centre from the joint [m]
+    moment = fin_x * force_y - fin_y * force_x
+    assert np.allclose(moment, r * state.resistance, rtol=1e-12, atol=1e-15)
+    along_fin = force_x * np.cos(state.alpha) + force_y * np.sin(state.alpha)
+    assert np.allclose(along_fin, 0.0, atol=1e-15)
+    assert np.abs(force_y).max() > 0.1 * np.abs(force_x).max()  # a real vector, not F_T alone

@@ -13,7 +13,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from fish_sim.model import FinParameters, fin_state, peduncle_kinematics
+from fish_sim.model import FinParameters, fin_state, peduncle_kinematics, plate_force
 
 REL = 1e-9
 A_DEFAULT = math.pi / 9  # [rad]
@@ -57,9 +57,14 @@ def assert_outputs_match(params: FinParameters, theta: float, theta_dot: float,
     assert joints.velocity[0] == pytest.approx(theta_dot, **approx)
     assert joints.effort[0] == pytest.approx(expected.drive_torque, **approx)
     assert joints.effort[1] == pytest.approx(expected.joint_torque, **approx)
-    assert wrench.header.frame_id == 'base_link'
+    assert wrench.header.frame_id == 'peduncle_mount'
+    force_x, force_y = plate_force(expected.normal_force, expected.alpha)
     assert wrench.wrench.force.x == pytest.approx(expected.thrust, **approx)
-    assert wrench.wrench.force.y == pytest.approx(-expected.resistance, **approx)
+    assert wrench.wrench.force.y == pytest.approx(force_y, **approx)
+    # msg_docs/topics.md: F_D = force . e_theta, e_theta = (sin(theta), -cos(theta)).
+    along_motion = (wrench.wrench.force.x * math.sin(theta)
+                    - wrench.wrench.force.y * math.cos(theta))
+    assert along_motion == pytest.approx(expected.resistance, **approx)
     assert wrench.wrench.torque.z == pytest.approx(params.lever_arm * expected.resistance,
                                                    **approx)
 

@@ -1,0 +1,80 @@
+"""sim_node's ROS interfaces as tools see them: /diagnostics per fish, read-only names, the
+descriptors' choices, and the latched parameter sets on node_parameters."""
+from __future__ import annotations
+
+import math
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import ParameterEvent
+from rclpy.parameter import parameter_value_to_python
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from fish_sim.ros_common import NODE_PARAMETERS_TOPIC
+
+
+def _describe(ros, node_name: str, names: list[str]) -> dict:
+    client = ros.parameter_client(node_name)
+    future = client.describe_parameters(names)
+    ros.spin_until(future.done, what=f'describe_parameters on {node_name}')
+    return dict(zip(names, future.result().descriptors))
+
+
+def test_two_fish_report_on_diagnostics_under_their_own_names(ros):
+    """Both fish publish on the aggregator's /diagnostics, each status named by its node."""
+    diagnostics = ros.collect(DiagnosticArray, '/diagnostics')
+    ros.start('sim_node', '-r', '__ns:=/fish1')
+    ros.start('sim_node', '-r', '__ns:=/fish2')
+    names = set()
+
+    def both_seen() -> bool:
+        names.update(status.name for message in diagnostics for status in message.status)
+        return {'/fish1/sim_node: fin model', '/fish2/sim_node: fin model'} <= names
+
+    ros.spin_until(both_seen, timeout=20.0, what='both fish on /diagnostics')
+    status = next(s for m in diagnostics for s in m.status if s.name.startswith('/fish1/'))
+    keys = {value.key for value in status.values}
+    assert {'joint_model', 'natural_frequency_Hz', 'frequency_ratio'} <= keys
+    assert status.hardware_id == 'caudal_fin_joint'
+
+
+def test_names_are_read_only_and_choices_are_listed(ros):
+    ros.start('sim_node')
+    ros.start('controller_node')
+    for node_name, name, value in (('/sim_node', 'frame_id', 'base_link'),
+                                   ('/sim_node', 'fin_joint', 'tail'),
+                                   ('/controller_node', 'joint_name', 'tail')):
+        result = ros.set_parameters(node_name, {name: value})[0]
+        assert not result.successful and 'read-only' in result.reason.lower(), result.reason
+    descriptors = _describe(ros, '/sim_node', ['frame_id', 'joint_model', 'joint_stiffness'])
+    assert descriptors['frame_id'].read_only
+    assert 'quasi_static' in descriptors['joint_model'].additional_constraints
+    assert 'dynamic' in descriptors['joint_model'].additional_constraints
+    assert not descriptors['joint_model'].read_only
+    stiffness_range = descriptors['joint_stiffness'].floating_point_range[0]
+    assert stiffness_range.from_value == 0.0 and stiffness_range.to_value > 1.0
+    held = ros.get_parameters('/sim_node', ['frame_id'])
+    assert held['frame_id'] == 'peduncle_mount'
+
+
+def test_node_parameters_are_latched_for_a_late_subscriber(ros):
+    """A subscriber that joins after start-up and after a change gets each node's full set,
+    the newest last, with the values it was started with and the change."""
+    sim = ros.start('sim_node', '-r', '__ns:=/fish1', '-p', 'joint_stiffness:=0.3',
+                    '-p', 'joint_model:=dynamic')
+    ros.wait_for_node('/fish1/sim_node')
+    assert ros.set_parameters('/fish1/sim_node', {'fin_mass': 0.05})[0].successful
+    latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    received: list[ParameterEvent] = []
+    ros.node.create_subscription(ParameterEvent, f'/fish1/{NODE_PARAMETERS_TOPIC}',
+                                 received.append, latched)
+    ros.spin_until(lambda: len(received) >= 2, what='the latched parameter sets')
+    newest = {p.name: parameter_value_to_python(p.value) for p in received[-1].new_parameters}
+    first = {p.name: parameter_value_to_python(p.value) for p in received[0].new_parameters}
+    assert received[-1].node == '/fish1/sim_node'
+    assert first['joint_stiffness'] == 0.3 and first['fin_mass'] == 0.02
+    assert newest['joint_stiffness'] == 0.3 and newest['fin_mass'] == 0.05
+    assert newest['joint_model'] == 'dynamic'
+    assert math.isclose(newest['fin_length'], 0.06)
+    assert {'frame_id', 'command_timeout', 'use_sim_time'} <= newest.keys()
+    assert sim.stop() == 0, sim.log()
