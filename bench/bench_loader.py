@@ -127,6 +127,8 @@ def main() -> int:
     parser.add_argument('--rate', type=float, default=200.0)
     parser.add_argument('--repeats', type=int, default=5)
     args = parser.parse_args()
+    # Loaders before the one read path had load_recording(fast=False) (rosbags' reader and
+    # deserializer instead of a hand-written MCAP scanner and CDR decoder): shown for them.
     has_fast = 'fast' in inspect.signature(load_recording).parameters
     print(f'# load_recording, {args.seconds:g} s at {args.rate:g} Hz; {os.cpu_count()} cores, '
           f'load {os.getloadavg()[0]:.1f}, median of {args.repeats}')
