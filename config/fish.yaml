@@ -23,7 +23,7 @@
     water_density: 1000.0  # rho [kg/m^3]
     drag_coefficient: 1.6  # C_D [-]
     joint_stiffness: 0.1  # k [N*m/rad] (Figs. 6-8; Table 1 prints the unit inverted)
-    frame_id: base_link
+    frame_id: peduncle_mount  # of fin/wrench: origin at the peduncle joint, axes of base_link
     peduncle_joint: peduncle_joint
     fin_joint: caudal_fin_joint
     command_timeout: 0.5  # [s]

@@ -84,6 +84,16 @@ def test_config_lists_every_declared_parameter_with_wildcard_keys(defaults):
             assert type(value) is type(defaults[name][parameter]), (name, parameter)
 
 
+def test_config_values_are_the_declared_defaults(defaults):
+    """The nodes' defaults are the Fig. 6 case, so the file writes them out: a default changed
+    in a node (a frame name, say) must be changed here too, or the launch file would quietly
+    run another configuration than `ros2 run`."""
+    for name, (_, values) in shipped().items():
+        differing = {p: (v, defaults[name][p]) for p, v in values.items()
+                     if v != defaults[name][p]}
+        assert not differing, f'{name}: file value, declared default: {differing}'
+
+
 @pytest.mark.parametrize('namespace', ['', '/fish2'])
 def test_nodes_hold_every_value_under_the_shipped_keys(ros, tmp_path, defaults, namespace):
     """config/fish.yaml's keys with every value changed from the node's default: both nodes
