@@ -15,7 +15,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from fish_sim.bag.recorder_node import message_class
-from fish_sim.ros_common import COMMAND_TOPIC, DATA_QOS, JOINT_STATES_TOPIC, WRENCH_TOPIC
+from fish_sim.ros_common import (COMMAND_TOPIC, DATA_QOS, JOINT_STATES_TOPIC,
+                                 NODE_PARAMETERS_TOPIC, WRENCH_TOPIC)
 
 #: topic -> type recorded by default (relative names resolve in the node's namespace).
 RECORDED_TOPICS = {
@@ -23,6 +24,9 @@ RECORDED_TOPICS = {
     JOINT_STATES_TOPIC: 'sensor_msgs/msg/JointState',
     WRENCH_TOPIC: 'geometry_msgs/msg/WrenchStamped',
     '/parameter_events': 'rcl_interfaces/msg/ParameterEvent',
+    # Each node's whole set, published again on every set (announce_parameters): the bag then
+    # holds every parameter, not only those the run changed.
+    NODE_PARAMETERS_TOPIC: 'rcl_interfaces/msg/ParameterEvent',
 }
 
 _STAMPED = {COMMAND_TOPIC, JOINT_STATES_TOPIC, WRENCH_TOPIC}

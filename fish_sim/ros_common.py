@@ -16,24 +16,19 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from fish_sim.topics import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC,  # noqa: F401
+                             NODE_PARAMETERS_TOPIC, WRENCH_TOPIC)
+
 #: Reliable, keep-last 100 (msg_docs/topics.md): a recorder that falls behind for a moment
 #: loses nothing.
 DATA_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE)
 
-COMMAND_TOPIC = 'peduncle/command'
-JOINT_STATES_TOPIC = 'joint_states'
-WRENCH_TOPIC = 'fin/wrench'
-#: Latched (transient-local) rcl_interfaces/msg/ParameterEvent: each node's full parameter set at
-#: start-up and after every accepted change, so a bag started late still holds the values in force.
-NODE_PARAMETERS_TOPIC = 'node_parameters'
 #: Latched like robot_description; a late subscriber also gets the last few sets, each stamped,
 #: so the values in force before it joined are known.
 NODE_PARAMETERS_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                                  reliability=ReliabilityPolicy.RELIABLE,
                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: The aggregator's topic, where every ROS driver publishes its diagnostic_msgs/DiagnosticArray.
-DIAGNOSTICS_TOPIC = '/diagnostics'
 
 #: [s] how long the spin loop may block before it looks at the stop-signal flag again.
 SIGNAL_POLL_PERIOD = 0.1

@@ -133,9 +133,13 @@ def joint_state_cdr(ns: int, samples: Samples, i: int,
 
 
 def wrench_values(samples: Samples, i: int) -> tuple[float, float, float]:
-    """(force.x, force.y, torque.z) as sim_node publishes them (msg_docs/topics.md)."""
+    """(force.x, force.y, torque.z) as sim_node publishes them (msg_docs/topics.md): the
+    plate-normal force N*n_f, N = F_D/cos(phi) (eq. 5), n_f = (sin(alpha), -cos(alpha)), and
+    its moment r*F_D about the peduncle joint."""
     lever_arm = np.broadcast_to(samples.lever_arm, samples.t.shape)[i]
-    return (float(samples.thrust[i]), float(-samples.resistance[i]),
+    normal_force = samples.resistance[i] / math.cos(samples.phi[i])
+    return (float(samples.thrust[i]),
+            float(-normal_force * math.cos(samples.theta[i] + samples.phi[i])),
             float(lever_arm * samples.resistance[i]))
 
 
@@ -480,7 +484,7 @@ def test_changes_without_parameter_events_are_found_in_the_signal(tmp_path):
     flagged = [row for row in rows if row['transition']]
     assert flagged and all('sinusoid' in row['transition_reason'] for row in flagged)
     for row in rows:
-        assert row['param_joint_stiffness'] is None  # unknown, left blank
+        assert row['param_joint_stiffness'] == 'unknown'  # no source: never a default
         if row['t_end_s'] <= 4.3 or row['t_start_s'] >= 4.3 + 1 / 1.5:
             assert not row['transition'], row
             assert row['frequency_Hz'] == pytest.approx(1.0 if row['t_end_s'] <= 4.3 else 1.5,
@@ -578,7 +582,9 @@ def test_mixed_messages_decode_like_rosbags(tmp_path):
     np.testing.assert_array_equal(recording.theta, samples.theta[keep])
     np.testing.assert_array_equal(recording.phi, samples.phi[keep])
     np.testing.assert_array_equal(recording.joint_torque, samples.joint_torque[keep])
-    np.testing.assert_array_equal(recording.resistance, samples.resistance[keep])
+    # F_D = force . e_theta: the projection of the published vector, to rounding.
+    np.testing.assert_allclose(recording.resistance, samples.resistance[keep], rtol=1e-12,
+                               atol=1e-18)
 
 
 def test_large_deflections_are_flagged():
@@ -605,7 +611,11 @@ def test_cli_writes_csv_json_and_figures(tmp_path):
         -0.2, {'amplitude': math.pi / 9, 'frequency': 1.0}, 0.1))
     result = run_analyze(bag)
     assert result.returncode == 0, result.stderr
-    assert result.stderr == ''
+    # The bag declares A, f and k only: the rest is unknown, said once, never defaulted.
+    warning, = result.stderr.splitlines()
+    assert warning.startswith('warning: the bag holds no value of neutral_angle, ')
+    assert 'fin_length' in warning and 'joint_model' in warning and '--params' in warning
+    assert 'joint_stiffness' not in warning
     out = tmp_path / 'run_analysis'  # the default: <bag>_analysis beside the bag
     assert 'summary over 4 steady cycles: mean F_T = 4.22' in result.stdout
     assert f'to {out}' in result.stdout
@@ -615,8 +625,8 @@ def test_cli_writes_csv_json_and_figures(tmp_path):
     assert tuple(reader.fieldnames) == COLUMNS
     assert len(rows) == 4
     assert [float(row['frequency_Hz']) for row in rows] == pytest.approx([1.0] * 4, rel=1e-6)
-    assert all(row['param_joint_stiffness'] == '0.1' and row['param_fin_length'] == ''
-               for row in rows)
+    assert all(row['param_joint_stiffness'] == '0.1' and row['param_fin_length'] == 'unknown'
+               and row['joint_model'] == 'unknown' for row in rows)
     summary = json.loads((out / 'summary.json').read_text())
     for key in ('mean_thrust_N', 'max_resistance_N', 'mean_power_W', 'max_abs_phi_rad', 'cycles',
                 'parameters', 'cycles_total', 'transition_cycles', 'summary_over', 'segments'):

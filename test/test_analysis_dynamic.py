@@ -47,9 +47,9 @@ def dynamic_samples(cycles: int, amplitude: float = A, frequency: float = F,
 
 
 def sim_node_declares(t: float, model: str, k: float = K) -> tuple:
-    """sim_node's declarations on /parameter_events (a string and numbers)."""
-    return (t, '/sim_node', {'joint_model': model, 'joint_stiffness': k,
-                             'joint_damping_ratio': 0.05, 'frame_id': 'base_link'}, {})
+    """sim_node's declarations on /parameter_events: every model parameter, its strings."""
+    values = DynamicParameters.from_values(joint_stiffness=k).as_dict()
+    return (t, '/sim_node', {**values, 'joint_model': model, 'frame_id': 'peduncle_mount'}, {})
 
 
 def test_dynamic_bag_power_uses_v_rel_and_reports_the_damper(tmp_path):
@@ -65,7 +65,7 @@ def test_dynamic_bag_power_uses_v_rel_and_reports_the_damper(tmp_path):
     np.testing.assert_allclose(recording.damper_power, np.tile(state.damper_power, 5),
                                rtol=1e-9, atol=1e-18)
     assert recording.parameters['joint_model'][0].value == 'dynamic'
-    assert recording.parameters['frame_id'][0].value == 'base_link'
+    assert recording.parameters['frame_id'][0].value == 'peduncle_mount'
 
     analysis = analyze_recording(recording)
     stats = simulation.statistics
@@ -92,12 +92,13 @@ def test_dynamic_bag_power_uses_v_rel_and_reports_the_damper(tmp_path):
     assert max(row['relative_change'] for row in rows[1:]) < 1e-9
     assert summary['not_steady'] is False
 
-    # The same bag without the joint_model declaration reads as quasi_static: the power is then
-    # -torque.z*theta_dot, short by the fin-rate part, and there is no damper.
+    # The same bag without the declarations: joint_model is unknown (never a default), the
+    # power is -torque.z*theta_dot, short by the fin-rate part, and there is no damper.
     plain = load_recording(write_bag(tmp_path / 'plain', samples))
     assert not plain.dynamic.any() and not plain.damper_power.any()
     plain_summary = analyze_recording(plain).summary
-    assert plain_summary['joint_model'] == 'quasi_static'
+    assert plain_summary['joint_model'] == 'unknown'
+    assert plain_summary['natural_frequency_Hz'] == 'unknown'
     assert plain_summary['mean_damper_power_W'] is None
     assert abs(plain_summary['mean_power_W'] / summary['mean_power_W'] - 1.0) > 0.02
     assert per_cycle == RATE / F

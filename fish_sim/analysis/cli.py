@@ -44,6 +44,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--steady-tolerance', type=float, default=DEFAULT_STEADY_TOLERANCE,
                         help='rms departure of theta from a sinusoid, relative to the amplitude, '
                              'above which a cycle is a transition (default: %(default)s)')
+    parser.add_argument('--params', type=Path, default=None, metavar='FILE',
+                        help='ROS params YAML (as given to the nodes with --params-file) with '
+                             'the start values of parameters the bag does not hold '
+                             '(default: none; such parameters are reported as unknown)')
     parser.add_argument('--no-figures', action='store_true', help='write only CSV and JSON')
 
 
@@ -59,11 +63,12 @@ def _format_table(rows: list[dict]) -> list[str]:
             lines.append(f'{"...":>5} ({len(rows) - PRINTED_ROWS + 1} more cycles in cycles.csv)')
             continue
         stiffness = row['param_joint_stiffness']
+        stiffness = f'{stiffness:g}' if isinstance(stiffness, float) else '?'
         lines.append(
             f'{row["cycle"]:>5} {row["t_start_s"]:>8.3f} {row["frequency_Hz"]:>7.4f} '
             f'{row["amplitude_rad"]:>7.4f} {1e3 * row["mean_thrust_N"]:>9.4f} '
             f'{row["max_resistance_N"]:>8.5f} {1e3 * row["mean_power_W"]:>9.4f} '
-            f'{row["max_abs_phi_rad"]:>8.5f} {"" if stiffness is None else f"{stiffness:g}":>6}'
+            f'{row["max_abs_phi_rad"]:>8.5f} {stiffness:>6}'
             f'  {"transition" if row["transition"] else ""}{" gap" if row["gap"] else ""}'
             f'{" flagged" if row["flagged_samples"] else ""}')
     return lines
@@ -87,8 +92,13 @@ def _run(args: argparse.Namespace) -> int:
     if not args.steady_tolerance > 0.0:
         raise FishSimError(f'--steady-tolerance must be > 0, got {args.steady_tolerance}')
     recording = load_recording(bag, args.joint_states_topic, args.wrench_topic,
-                               args.peduncle_joint, args.fin_joint)
+                               args.peduncle_joint, args.fin_joint, args.params)
     analysis = analyze_recording(recording, args.hysteresis, args.steady_tolerance)
+    unknown = analysis.summary['unknown_parameters']
+    if unknown:
+        print(f'warning: the bag holds no value of {", ".join(unknown)} for the fish in '
+              f'{recording.namespace}: written as unknown (record node_parameters, or give '
+              '--params FILE)', file=sys.stderr)
     paths = write_outputs(analysis, recording, out_dir, figures=not args.no_figures)
     summary = analysis.summary
     print(f'{bag}: {summary["samples"]} samples ({recording.joint_states_topic} + '

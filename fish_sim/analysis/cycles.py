@@ -7,8 +7,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fish_sim.analysis.loader import DYNAMIC, QUASI_STATIC, Recording
+from fish_sim.analysis.parameters import UNKNOWN
 from fish_sim.dynamics import (DYNAMIC_FIELDS, FIN_FIELDS, QUASI_STATIC_FREQUENCY_RATIO,
-                               DynamicParameters, frequency_validity)
+                               frequency_validity)
 from fish_sim.errors import FishSimError
 from fish_sim.model import SMALL_DEFLECTION_LIMIT
 
@@ -308,12 +309,13 @@ def analyze_recording(recording: Recording, hysteresis: float | None = None,
             'transition': int(bool(reasons)),
             'transition_reason': '; '.join(reasons),
         }
-        for name in (*RAMPED_PARAMETERS, *MODEL_PARAMETERS):
-            row[f'param_{name}'] = _value_at(recording.parameters.get(name, []), float(start))
-        model = _value_at(recording.parameters.get(JOINT_MODEL_PARAMETER, []), float(start))
-        row['joint_model'] = QUASI_STATIC if model is None else model
+        for name in (*RAMPED_PARAMETERS, *MODEL_PARAMETERS, JOINT_MODEL_PARAMETER):
+            value = _value_at(recording.parameters.get(name, []), float(start))
+            row[name if name == JOINT_MODEL_PARAMETER else f'param_{name}'] = (
+                UNKNOWN if value is None else value)
         # P_c only exists in the dynamic model (eq. 8 has no damper): blank otherwise.
-        row['mean_damper_power_W'] = (float(means['damper_power'][number])
+        damper = float(means['damper_power'][number])
+        row['mean_damper_power_W'] = ((damper if math.isfinite(damper) else UNKNOWN)
                                       if row['joint_model'] == DYNAMIC else None)
         row.update(_validity(row))
         rows.append(row)
@@ -333,13 +335,19 @@ def _text(value) -> str:
 
 
 def _validity(row: dict) -> dict:
-    """The fin's natural frequency with the cycle's sim_node parameters (sim_node's defaults
-    where the bag has none) and whether the quasi-static model is used past its validity."""
-    values = DynamicParameters().as_dict()
-    values.update({name: row[f'param_{name}'] for name in MODEL_PARAMETERS
-                   if row[f'param_{name}'] is not None})
-    return {**frequency_validity(values, row['frequency_Hz'], row['joint_model'] == QUASI_STATIC),
-            'relative_change': None}
+    """The fin's natural frequency with the cycle's sim_node parameters and whether the
+    quasi-static model is used past its validity; UNKNOWN where a parameter it needs is."""
+    values = {name: row[f'param_{name}'] for name in MODEL_PARAMETERS}
+    if UNKNOWN in values.values():
+        unknown_resonance = UNKNOWN if row['joint_model'] != DYNAMIC else 0
+        return {'natural_frequency_Hz': UNKNOWN, 'frequency_ratio': UNKNOWN,
+                'past_resonance': unknown_resonance, 'relative_change': None}
+    validity = frequency_validity(values, row['frequency_Hz'],
+                                  row['joint_model'] == QUASI_STATIC)
+    if row['joint_model'] == UNKNOWN and validity['frequency_ratio'] > \
+            QUASI_STATIC_FREQUENCY_RATIO:
+        validity['past_resonance'] = UNKNOWN  # past the limit if the model was quasi_static
+    return {**validity, 'relative_change': None}
 
 
 def _aggregate(rows: list[dict]) -> dict:
@@ -351,12 +359,17 @@ def _aggregate(rows: list[dict]) -> dict:
         return float(np.dot(weights, [row[name] for row in rows]))
 
     dynamic = [row for row in rows if row['joint_model'] == DYNAMIC]
-    damper = (float(np.dot([row['period_s'] for row in dynamic],
-                           [row['mean_damper_power_W'] for row in dynamic])
-                    / sum(row['period_s'] for row in dynamic)) if dynamic else None)
+    damper = None
+    if any(row['mean_damper_power_W'] == UNKNOWN for row in dynamic):
+        damper = UNKNOWN
+    elif dynamic:
+        damper = float(np.dot([row['period_s'] for row in dynamic],
+                              [row['mean_damper_power_W'] for row in dynamic])
+                       / sum(row['period_s'] for row in dynamic))
     models = sorted({row['joint_model'] for row in rows})
     natural = {row['natural_frequency_Hz'] for row in rows}
     f_n = natural.pop() if len(natural) == 1 else None  # several: see the segments
+    resonance = [row['past_resonance'] for row in rows]
     changes = [row['relative_change'] for row in dynamic if row['relative_change'] is not None]
     if not dynamic:
         not_steady = False  # the quasi-static model has no memory, hence no transient
@@ -379,8 +392,10 @@ def _aggregate(rows: list[dict]) -> dict:
         'mean_damper_power_W': damper,
         'joint_model': models[0] if len(models) == 1 else 'mixed',
         'natural_frequency_Hz': f_n,
-        'frequency_ratio': float(1.0 / periods.mean()) / f_n if f_n else None,
-        'past_resonance': any(row['past_resonance'] for row in rows),
+        'frequency_ratio': (UNKNOWN if f_n == UNKNOWN
+                            else float(1.0 / periods.mean()) / f_n if f_n else None),
+        'past_resonance': (True if 1 in resonance else UNKNOWN if UNKNOWN in resonance
+                           else False),
         'large_deflection': any(row['flagged_samples'] for row in rows),
         'not_steady': not_steady,
     }
@@ -417,8 +432,8 @@ def _segments(rows: list[dict], steady: np.ndarray, tolerance: float) -> list[di
         entry = {'first_cycle': cycles[0]['cycle'], 'last_cycle': cycles[-1]['cycle'],
                  'cycles': len(cycles), 't_start_s': cycles[0]['t_start_s'],
                  't_end_s': cycles[-1]['t_end_s'], **_aggregate(cycles)}
-        entry['parameters'] = {name[len('param_'):]: cycles[0][name] for name in PARAMETER_COLUMNS
-                               if cycles[0][name] is not None}
+        entry['parameters'] = {name[len('param_'):]: cycles[0][name]
+                               for name in PARAMETER_COLUMNS}
         result.append(entry)
     return result
 
@@ -450,6 +465,9 @@ def _summary(recording: Recording, rows: list[dict], steady: np.ndarray, hystere
         'steady_tolerance': tolerance,
         'quasi_static_frequency_ratio': QUASI_STATIC_FREQUENCY_RATIO,
         'dynamic_steady_tolerance': DYNAMIC_STEADY_TOLERANCE,
+        'unknown_parameters': [name for name in (*RAMPED_PARAMETERS, *MODEL_PARAMETERS,
+                                                 JOINT_MODEL_PARAMETER)
+                               if not recording.parameters.get(name)],
         'parameters': {
             name: {'node': history[-1].node,
                    'values': list(dict.fromkeys(change.value for change in history)),

@@ -32,7 +32,7 @@ def plotted_cycles(analysis: Analysis) -> list[int]:
 def _title_suffix(analysis: Analysis, first: int) -> str:
     row = analysis.cycles[first]
     text = f'A = {row["amplitude_rad"]:.3f} rad, f = {row["frequency_Hz"]:.3g} Hz'
-    if row['param_joint_stiffness'] is not None:
+    if isinstance(row['param_joint_stiffness'], float):
         text += f', k = {row["param_joint_stiffness"]:g} N·m/rad'
     return text
 

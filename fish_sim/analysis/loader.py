@@ -9,37 +9,25 @@ import numpy as np
 
 from fish_sim.analysis import bag_reader
 from fish_sim.analysis.bag_reader import one_line, open_bag
+from fish_sim.analysis.parameters import (PARAMETER_EVENT_TYPE, PARAMETER_EVENTS_SUFFIX,
+                                          UNKNOWN, ParameterChange, decode_parameter_events,
+                                          fish_entries, load_params_file, namespace_of,
+                                          snapshot_topic, timeline)
 from fish_sim.bag.metadata import TopicInfo
 from fish_sim.errors import FishSimError
 
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
 WRENCH_TYPE = 'geometry_msgs/msg/WrenchStamped'
-PARAMETER_EVENT_TYPE = 'rcl_interfaces/msg/ParameterEvent'
 JOINT_STATES_SUFFIX = 'joint_states'
 WRENCH_SUFFIX = 'fin/wrench'
-PARAMETER_EVENTS_SUFFIX = 'parameter_events'
 
 DEFAULT_PEDUNCLE_JOINT = 'peduncle_joint'
 DEFAULT_FIN_JOINT = 'caudal_fin_joint'
 
-#: rcl_interfaces/msg/ParameterType values that carry a number or a string.
-_INTEGER_TYPE = 2
-_DOUBLE_TYPE = 3
-_STRING_TYPE = 4
-
-#: sim_node's fin-joint models (fish_sim/sim_node.py JOINT_MODELS); quasi_static when no
-#: /parameter_events says otherwise (sim_node's default).
+#: sim_node's fin-joint models (fish_sim/sim_node.py JOINT_MODELS).
 QUASI_STATIC, DYNAMIC = 'quasi_static', 'dynamic'
-
-
-@dataclass
-class ParameterChange:
-    """One value of a parameter, from /parameter_events."""
-
-    t: float  # [s] on the recording's time axis (t = 0 at the first joint_states sample)
-    value: float | str  # a number (double or integer parameter) or a string
-    node: str  # fully qualified node name from the event, e.g. '/sim_node'
-    declared: bool  # from new_parameters (the value at declaration), else changed_parameters
+#: The nodes of one fish, by name in its namespace (for --params FILE sections).
+FISH_NODES = ('sim_node', 'controller_node')
 
 
 @dataclass
@@ -61,14 +49,16 @@ class Recording:
     drive_torque: np.ndarray  # tau_drive [N*m]
     joint_torque: np.ndarray  # T_k [N*m]
     thrust: np.ndarray  # F_T = force.x [N], + forward
-    resistance: np.ndarray  # F_D = -force.y [N], along e_theta
-    power: np.ndarray  # P_D [W] >= 0 with the velocity of the model in force (see dynamic)
+    resistance: np.ndarray  # F_D = force . e_theta [N], e_theta = (sin theta, -cos theta)
+    power: np.ndarray  # P_D [W] >= 0 with the velocity of the model in force (model_power)
     #: parameter name -> its values over time (sorted by t); numeric and string parameters.
     parameters: dict[str, list[ParameterChange]] = field(default_factory=dict)
-    #: per sample: True where sim_node's joint_model was dynamic (None: all quasi_static)
+    #: per sample: True where sim_node's joint_model was dynamic
     dynamic: np.ndarray | None = None
-    #: P_c = c_j*phi_dot^2 [W] >= 0, the joint damper's power; 0 for quasi_static samples
+    #: P_c = c_j*phi_dot^2 [W] >= 0, the joint damper's power; 0 for quasi_static samples, nan
+    #: where a parameter it needs is unknown
     damper_power: np.ndarray | None = None
+    namespace: str = '/'  # the fish's namespace (of its joint_states topic)
     joint_states_topic: str = ''
     wrench_topic: str = ''
     unmatched_joint_states: int = 0  # joint_states without a wrench of the same stamp
@@ -183,39 +173,18 @@ def decode_joint_states(raws: list[bytes], peduncle_joint: str, fin_joint: str,
     return stamps, values, usable
 
 
-def decode_parameter_events(raws: list[tuple[int, bytes]], typestore=None):
-    """[(stamp or bag time [ns], stamped?, node, name, value, declared?)] of numeric and string
-    parameters (value a float or a str)."""
-    typestore = typestore or bag_reader.typestore()
-    changes = []
-    for bag_time, raw in raws:
-        event = _deserialize(typestore, raw, PARAMETER_EVENT_TYPE)
-        stamp = _stamp_ns(event)
-        for declared, parameter in [*((True, p) for p in event.new_parameters),
-                                    *((False, p) for p in event.changed_parameters)]:
-            value = parameter.value
-            if value.type == _DOUBLE_TYPE:
-                number = float(value.double_value)
-            elif value.type == _INTEGER_TYPE:
-                number = float(value.integer_value)
-            elif value.type == _STRING_TYPE:
-                number = str(value.string_value)
-            else:
-                continue
-            changes.append((stamp if stamp else bag_time, stamp != 0, event.node,
-                            parameter.name, number, declared))
-    return changes
-
-
 # --- the recording ------------------------------------------------------------------------------
 
 
 def load_recording(path: str | Path, joint_states_topic: str | None = None,
                    wrench_topic: str | None = None, peduncle_joint: str = DEFAULT_PEDUNCLE_JOINT,
-                   fin_joint: str = DEFAULT_FIN_JOINT) -> Recording:
-    """Read joint_states, fin/wrench and /parameter_events of a bag into a Recording.
+                   fin_joint: str = DEFAULT_FIN_JOINT,
+                   params_file: str | Path | None = None) -> Recording:
+    """Read joint_states, fin/wrench and the fish's parameters of a bag into a Recording.
 
     Topics are found by name suffix and type (namespaced or remapped names work) unless given.
+    The parameters come from the fish's node_parameters, /parameter_events of its nodes and
+    `params_file` (fish_sim.analysis.parameters); what none gives is unknown.
     Raises FishSimError (one readable line) for a missing, unreadable, foreign or empty bag.
     """
     path = Path(path)
@@ -233,7 +202,10 @@ def load_recording(path: str | Path, joint_states_topic: str | None = None,
                                f'{_describe_topics(topics)}')
         event_topics = [t.name for t in topics if t.msgtype == PARAMETER_EVENT_TYPE
                         and t.name.endswith(PARAMETER_EVENTS_SUFFIX)]
-        by_topic = bag.read([joint_topic, wrench_topic_name, *event_topics])
+        snapshots = snapshot_topic(joint_topic)
+        snapshot_topics = [t.name for t in topics
+                           if t.name == snapshots and t.msgtype == PARAMETER_EVENT_TYPE]
+        by_topic = bag.read([joint_topic, wrench_topic_name, *event_topics, *snapshot_topics])
     joint_raw = by_topic.get(joint_topic, [])
     wrench_raw = by_topic.get(wrench_topic_name, [])
     if not joint_raw or not wrench_raw:
@@ -273,21 +245,33 @@ def load_recording(path: str | Path, joint_states_topic: str | None = None,
 
     t0 = int(stamps[0])
     theta, phi, theta_dot, phi_dot, drive_torque, joint_torque = joints.T
-    thrust = wrench[:, 0]  # force.x = F_T [N], + forward (msg_docs/topics.md)
-    resistance = -wrench[:, 1]  # force.y = -F_D  =>  F_D [N] along e_theta
-    parameters = _parameter_timeline(
-        decode_parameter_events([item for topic in event_topics
-                                 for item in by_topic.get(topic, [])], typestore),
-        t0, clock_offset)
+    force_x, force_y, torque_z = wrench[:, 0], wrench[:, 1], wrench[:, 5]
+    thrust = force_x  # F_T [N], + forward (msg_docs/topics.md)
+    # The wrench is the plate-normal force; its component along the fin centre's motion
+    # e_theta = (sin(theta), -cos(theta)) is the paper's resistance F_D (eq. 5) [N].
+    resistance = force_x * np.sin(theta) - force_y * np.cos(theta)
+    namespace = namespace_of(joint_topic)
+    entries = fish_entries(
+        decode_parameter_events([m for topic in snapshot_topics for m in by_topic.get(topic, [])],
+                                typestore),
+        decode_parameter_events([m for topic in event_topics for m in by_topic.get(topic, [])],
+                                typestore),
+        namespace)
+    start_values = None
+    if params_file is not None:
+        nodes = {entry.node for entry in entries} | {
+            f'{namespace.rstrip("/")}/{name}' for name in FISH_NODES}
+        start_values = load_params_file(params_file, sorted(nodes))
+    parameters = timeline(entries, t0, clock_offset, start_values)
     t = (stamps - t0) * 1e-9
-    dynamic, power, damper_power = model_power(t, parameters, theta_dot, phi_dot, wrench[:, 1],
-                                               wrench[:, 5])
+    dynamic, power, damper_power = model_power(t, parameters, theta_dot, phi_dot, resistance,
+                                               torque_z)
     return Recording(
         path=path, t0_ns=t0, stamp_ns=stamps, t=t,
         theta=theta.copy(), theta_dot=theta_dot.copy(), phi=phi.copy(), phi_dot=phi_dot.copy(),
         drive_torque=drive_torque.copy(), joint_torque=joint_torque.copy(),
         thrust=thrust.copy(), resistance=resistance, power=power, parameters=parameters,
-        dynamic=dynamic, damper_power=damper_power,
+        dynamic=dynamic, damper_power=damper_power, namespace=namespace,
         joint_states_topic=joint_topic, wrench_topic=wrench_topic_name,
         unmatched_joint_states=int(joint_stamps.size - stamps.size),
         unmatched_wrenches=int(wrench_stamps.size - stamps.size),
@@ -303,56 +287,42 @@ def values_at(history: list[ParameterChange], t: np.ndarray, default):
 
 
 def model_power(t: np.ndarray, parameters: dict[str, list[ParameterChange]],
-                theta_dot: np.ndarray, phi_dot: np.ndarray, force_y: np.ndarray,
+                theta_dot: np.ndarray, phi_dot: np.ndarray, resistance: np.ndarray,
                 torque_z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(dynamic?, P_D [W], P_c [W]) per sample, with the joint model and parameters in force.
 
-    quasi_static (eq. 6, msg_docs/reference.md): v = r*theta_dot, torque.z = r*F_D, so
-        P_D = -F_D*v = -torque.z*theta_dot.
+    quasi_static (eq. 6, msg_docs/reference.md): v = r*theta_dot and torque.z = r*F_D, so
+        P_D = -F_D*v = -torque.z*theta_dot; it needs no parameter. The same formula is used
+        where joint_model is unknown (the analysis reports that).
     dynamic (msg_docs/dynamics.md): the drag uses v_rel = r*theta_dot + (b/2)*phi_dot, so
-        P_D = -F_D*v_rel = force.y*(r*theta_dot + (b/2)*phi_dot), and the joint damper takes
-        P_c = c_j*phi_dot^2 (c_j, r: DynamicParameters.joint_damping, FinParameters.lever_arm).
-    Parameters absent from the bag take sim_node's defaults (FinParameters, DynamicParameters).
+        P_D = -F_D*v_rel = -torque.z*theta_dot - F_D*(b/2)*phi_dot (needs b = fin_length),
+        and the joint damper takes P_c = c_j*phi_dot^2 (c_j: DynamicParameters.joint_damping,
+        needs every sim_node model parameter). A parameter not in force makes them nan.
     """
     from fish_sim.dynamics import DynamicParameters
 
-    defaults = DynamicParameters().as_dict()
-    models = values_at(parameters.get('joint_model', []), t, QUASI_STATIC)
+    models = values_at(parameters.get('joint_model', []), t, UNKNOWN)
     dynamic = models == DYNAMIC
     power = -torque_z * theta_dot  # quasi-static P_D [W], eq. (6)
     damper_power = np.zeros(t.shape)
-    if dynamic.any():
-        names = list(defaults)
-        in_force = np.column_stack([
-            values_at([c for c in parameters.get(name, []) if not isinstance(c.value, str)],
-                      t[dynamic], defaults[name]) for name in names])
+    if not dynamic.any():
+        return dynamic, power, damper_power
+    names = list(DynamicParameters().as_dict())
+    in_force = np.column_stack([
+        values_at([c for c in parameters.get(name, []) if not isinstance(c.value, str)],
+                  t[dynamic], math.nan) for name in names])
+    half_fin = 0.5 * in_force[:, names.index('fin_length')]  # b/2 [m], nan if unknown
+    power[dynamic] -= resistance[dynamic] * half_fin * phi_dot[dynamic]
+    damping = np.full(in_force.shape[0], math.nan)  # c_j [N*m*s/rad]
+    known = np.all(np.isfinite(in_force), axis=1)
+    if known.any():
         # The parameters change a few times per bag: one DynamicParameters per combination.
-        combinations, which = np.unique(in_force, axis=0, return_inverse=True)
+        combinations, which = np.unique(in_force[known], axis=0, return_inverse=True)
         try:
-            models_in_force = [DynamicParameters.from_values(**dict(zip(names, row.tolist())))
-                               for row in combinations]
+            damping[known] = np.array([
+                DynamicParameters.from_values(**dict(zip(names, row.tolist()))).joint_damping
+                for row in combinations])[which.reshape(-1)]
         except ValueError as error:
             raise FishSimError(f'the bag\'s sim_node parameters are not valid: {error}') from None
-        which = which.reshape(-1)
-        lever_arm = np.array([m.fin.lever_arm for m in models_in_force])[which]  # r [m]
-        half_fin = np.array([0.5 * m.fin.fin_length for m in models_in_force])[which]  # b/2 [m]
-        damping = np.array([m.joint_damping for m in models_in_force])[which]  # c_j [N*m*s/rad]
-        v_rel = lever_arm * theta_dot[dynamic] + half_fin * phi_dot[dynamic]  # [m/s]
-        power[dynamic] = force_y[dynamic] * v_rel  # force.y = -F_D: P_D = -F_D*v_rel [W]
-        damper_power[dynamic] = damping * phi_dot[dynamic] ** 2  # P_c [W]
+    damper_power[dynamic] = damping * phi_dot[dynamic] ** 2  # P_c [W]
     return dynamic, power, damper_power
-
-
-def _parameter_timeline(changes, t0_ns: int, clock_offset_ns: int):
-    timeline: dict[str, list[ParameterChange]] = {}
-    for time_ns, stamped, node, name, value, declared in sorted(changes, key=lambda c: c[0]):
-        if not stamped:
-            time_ns += clock_offset_ns
-        if isinstance(value, float) and not math.isfinite(value):
-            continue
-        history = timeline.setdefault(name, [])
-        if history and history[-1].value == value:
-            continue  # set to the value it had: not a change
-        history.append(ParameterChange(t=(time_ns - t0_ns) * 1e-9, value=value, node=node,
-                                       declared=declared))
-    return timeline

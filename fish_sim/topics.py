@@ -1,0 +1,13 @@
+"""The package's topic names, importable without rclpy (the analysis runs without ROS).
+
+Relative names resolve in the node's namespace; /diagnostics is the aggregator's, absolute.
+"""
+
+COMMAND_TOPIC = 'peduncle/command'
+JOINT_STATES_TOPIC = 'joint_states'
+WRENCH_TOPIC = 'fin/wrench'
+#: Latched (transient-local) rcl_interfaces/msg/ParameterEvent: each node's full parameter set at
+#: start-up and after every accepted change, so a bag started late still holds the values in force.
+NODE_PARAMETERS_TOPIC = 'node_parameters'
+#: Where every ROS driver publishes its diagnostic_msgs/DiagnosticArray.
+DIAGNOSTICS_TOPIC = '/diagnostics'
