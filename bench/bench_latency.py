@@ -2,13 +2,14 @@
 
 Ping-pong: this process publishes a command, waits for the reply on fin/wrench (the sim's last
 output), records the round trip, and sends the next. Nodes are subprocesses on a private domain,
-measured in alternating rounds so that machine load hits both alike.
+measured in alternating rounds so that machine load hits both alike. Each round gives each
+subject's median and the ratio to the baselines of the same round; the spread of those ratios
+over the rounds (min ... max) is the claim, not the best round.
 """
 from __future__ import annotations
 
 import argparse
 import os
-import platform
 import signal
 import statistics
 import subprocess
@@ -63,7 +64,7 @@ def percentile(values: list[float], q: float) -> float:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument('--samples', type=int, default=2000, help='round trips per subject')
-    parser.add_argument('--rounds', type=int, default=4)
+    parser.add_argument('--rounds', type=int, default=5)
     args = parser.parse_args()
     domain, lock = claim_domain()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
@@ -86,6 +87,7 @@ def main() -> int:
                              lambda _m: replies.append(time.perf_counter()), DATA_QOS)
     publisher = node.create_publisher(JointTrajectory, COMMAND_TOPIC, DATA_QOS)
     results = {name: [] for name in subjects}
+    round_medians = {name: [] for name in subjects}
     per_round = max(1, args.samples // args.rounds)
     for _ in range(args.rounds):
         for name, command in subjects.items():
@@ -98,24 +100,27 @@ def main() -> int:
                     if time.monotonic() > deadline:
                         raise RuntimeError(f'{name} did not come up')
                 measure(node, executor, publisher, replies, 100)  # warm-up, discarded
-                results[name] += measure(node, executor, publisher, replies, per_round)
+                times = measure(node, executor, publisher, replies, per_round)
+                results[name] += times
+                round_medians[name].append(statistics.median(times))
             finally:
                 process.send_signal(signal.SIGINT)
                 process.wait(10)
             while node.count_publishers('/' + WRENCH_TOPIC) > 0:  # wait until it left the graph
                 executor.spin_once(timeout_sec=0.05)
     print(f'# command -> fin/wrench round trip, {per_round * args.rounds} samples each, '
-          f'{platform.node()} ({os.cpu_count()} cores), {time.strftime("%Y-%m-%d")}')
+          f'{os.cpu_count()} cores, {time.strftime("%Y-%m-%d")}')
     print(f'| {"subject":<36} | median [ms] | p90 [ms] | p99 [ms] |')
     print(f'|{"-" * 38}|-------------|----------|----------|')
     for name, values in results.items():
         print(f'| {name:<36} | {statistics.median(values) * 1e3:11.3f} | '
               f'{percentile(values, 0.9) * 1e3:8.3f} | {percentile(values, 0.99) * 1e3:8.3f} |')
+    print(f'\nratio of medians, same round ({args.rounds} rounds): median [min ... max]')
     for baseline in ('echo (bare rclpy, SingleThreaded)', 'echo (bare rclpy, EventsExecutor)'):
-        floor = statistics.median(results[baseline])
         for subject in ('sim_node', 'sim_node, joint_model dynamic'):
-            ratio = statistics.median(results[subject]) / floor
-            print(f'{subject} median / {baseline} median = {ratio:.2f} (target <= 1.5)')
+            ratios = [s / b for s, b in zip(round_medians[subject], round_medians[baseline])]
+            print(f'{subject} / {baseline}: {statistics.median(ratios):.2f} '
+                  f'[{min(ratios):.2f} ... {max(ratios):.2f}] (target <= 1.5)')
     node.destroy_node()
     rclpy.shutdown()
     lock.close()
