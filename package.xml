@@ -30,6 +30,8 @@
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <!-- fish.launch.py starts it with urdf/fish.urdf (launch argument robot_state_publisher) -->
+  <exec_depend>robot_state_publisher</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-flake8</test_depend>

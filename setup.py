@@ -14,6 +14,7 @@ setup(
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
         ('share/' + package_name + '/msg_docs', glob('msg_docs/*.md')),
+        ('share/' + package_name + '/urdf', glob('urdf/*.urdf')),
     ],
     # The pip-only runtime dependencies, pinned as in requirements.txt.
     install_requires=['setuptools', 'numpy>=2.4,<2.5', 'rosbags>=0.11.9,<0.12', 'mcap>=1.6,<2',
