@@ -99,7 +99,9 @@ def pipeline(ros: RosHarness, work: Path, seconds: float, rate: float = 1000.0,
     store = get_typestore(Stores.ROS2_JAZZY)
     stamps: dict[str, list[int]] = {}
     with Reader(bag) as reader:
-        wanted = [c for c in reader.connections if c.topic != '/parameter_events']
+        # The stamped data topics (the default recording also holds parameters and diagnostics).
+        wanted = [c for c in reader.connections
+                  if c.topic in ('/peduncle/command', '/joint_states', '/fin/wrench')]
         for connection, _, raw in reader.messages(connections=wanted):
             header = store.deserialize_cdr(raw, connection.msgtype).header
             stamps.setdefault(connection.topic, []).append(

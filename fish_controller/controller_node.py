@@ -8,6 +8,7 @@ point the clock passed since the last one. Under simulated time a timer fires at
 /clock message, so a /clock coarser than `rate` (40 Hz from `ros2 bag play --clock`) would
 otherwise set the command rate; with the grid, the rate is `rate` for any clock. A clock jump
 forward by more than MAX_CATCH_UP is not filled in: the node warns and goes on from the new time.
+No more than BURST_LIMIT commands go out in one callback.
 """
 from __future__ import annotations
 
@@ -36,6 +37,10 @@ KNOBS = {
 
 #: [ns] the largest clock advance filled with commands; a longer one is a jump (see above).
 MAX_CATCH_UP_NS = 1_000_000_000
+#: Most commands sent in one callback: half the QoS depth, so that a burst never overruns a
+#: reliable keep-last subscriber's queue (which would drop commands silently). A larger backlog
+#: (a starved process, a /clock coarser than rate/BURST_LIMIT) sends the newest and warns.
+BURST_LIMIT = DATA_QOS.depth // 2
 
 
 class ControllerNode(Node):
@@ -125,7 +130,13 @@ class ControllerNode(Node):
                 f'from t = {newest * 1e-9:.6f} s without filling the gap')
             return [newest]
         first = anchor + ((last - anchor) // period + 1) * period
-        return list(range(first, newest + 1, period))
+        due = range(first, newest + 1, period)
+        if len(due) > BURST_LIMIT:
+            self.get_logger().warning(
+                f'{len(due)} commands due at once (more than {BURST_LIMIT}): the oldest '
+                f'{len(due) - BURST_LIMIT} are skipped', throttle_duration_sec=5.0)
+            due = due[-BURST_LIMIT:]
+        return list(due)
 
     def on_timer(self) -> None:
         now_ns = self.get_clock().now().nanoseconds

@@ -76,3 +76,23 @@ def test_clock_jump_is_not_filled(ros):
     assert not any(2_000_000_000 < stamp < 60_000_000_000 for stamp in stamps)
     assert proc.log().count('clock jumped forward') == 1
     assert proc.stop() == 0, proc.log()
+
+
+def test_a_backlog_beyond_the_burst_limit_sends_the_newest_and_warns(ros):
+    """A 0.6 s clock step at 200 Hz is 120 commands due at once: more than half the QoS depth
+    would overrun a reliable keep-last queue, so the newest BURST_LIMIT go out, with a warning."""
+    from fish_controller.controller_node import BURST_LIMIT
+
+    received = ros.collect(JointTrajectory, COMMAND_TOPIC)
+    proc = ros.start('controller_node', '-p', 'use_sim_time:=true')
+    ros.wait_for_publishers(COMMAND_TOPIC)
+    _drive_clock(ros, received, 100.0, 0.2, 1_000_000_000)
+    before = len(received)
+    end_ns = _drive_clock(ros, received, 1 / 0.6, 0.6, 1_200_000_000)
+    ros.spin_until(lambda: _stamp_ns(received[-1]) >= end_ns - PERIOD_NS, what='the burst')
+    ros.wait_for_log(proc, 'commands due at once')
+    burst = [_stamp_ns(message) for message in received[before:]]
+    assert len(burst) == BURST_LIMIT
+    newest = end_ns // PERIOD_NS * PERIOD_NS  # the grid runs from t = 0 (no /clock before)
+    assert burst == list(range(newest - (BURST_LIMIT - 1) * PERIOD_NS, newest + 1, PERIOD_NS))
+    assert proc.stop() == 0, proc.log()
