@@ -34,6 +34,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--wrench-topic', default=None,
                         help='geometry_msgs/WrenchStamped topic (default: the one ending in '
                              'fin/wrench)')
+    parser.add_argument('--odom-topic', default=None,
+                        help='nav_msgs/Odometry topic of the free-swimming fish (default: '
+                             '<namespace>/odom, else the one ending in /odom under the fish\'s '
+                             'namespace; without one the swimming statistics stay blank)')
     parser.add_argument('--peduncle-joint', default=DEFAULT_PEDUNCLE_JOINT,
                         help='driven joint name in joint_states (default: %(default)s)')
     parser.add_argument('--fin-joint', default=DEFAULT_FIN_JOINT,
@@ -74,6 +78,29 @@ def _format_table(rows: list[dict]) -> list[str]:
     return lines
 
 
+def _number(value, fmt: str, scale: float = 1.0) -> str:
+    """A summary value for stdout: formatted, or as it is ('unknown', 'null' for None)."""
+    if value is None:
+        return 'null'
+    return f'{scale * value:{fmt}}' if isinstance(value, float) else str(value)
+
+
+def _swimming_line(summary: dict) -> str:
+    swimming = summary['swimming']
+    if swimming is None:
+        return f'swimming ({summary["odom_topic"]}): no steady cycle with odom: values are null'
+    return (f'swimming over {swimming["cycles"]} steady cycles ({summary["odom_topic"]}): '
+            f'mean u = {_number(swimming["mean_surge_m_per_s"], ".5f")} m/s '
+            f'({_number(swimming["body_lengths_per_s"], ".4f")} body lengths/s), '
+            f'speed over ground = {_number(swimming["speed_over_ground_m_per_s"], ".5f")} m/s, '
+            f'mean yaw rate = {_number(swimming["mean_yaw_rate_rad_per_s"], ".3g")} rad/s, '
+            f'turning radius = {_number(swimming["turning_radius_m"], ".4g")} m, '
+            f'yaw amplitude = {_number(swimming["yaw_amplitude_rad"], ".5f")} rad, '
+            f'St = {_number(swimming["strouhal_number"], ".4f")}, '
+            f'mean drive power = {_number(swimming["mean_drive_power_W"], ".4f", 1e3)} mW, '
+            f'cost of transport = {_number(swimming["cost_of_transport"], ".4f")}')
+
+
 def run(args: argparse.Namespace) -> int:
     try:
         return _run(args)
@@ -92,7 +119,8 @@ def _run(args: argparse.Namespace) -> int:
     if not args.steady_tolerance > 0.0:
         raise FishSimError(f'--steady-tolerance must be > 0, got {args.steady_tolerance}')
     recording = load_recording(bag, args.joint_states_topic, args.wrench_topic,
-                               args.peduncle_joint, args.fin_joint, args.params)
+                               args.peduncle_joint, args.fin_joint, args.params,
+                               args.odom_topic)
     analysis = analyze_recording(recording, args.hysteresis, args.steady_tolerance)
     unknown = analysis.summary['unknown_parameters']
     if unknown:
@@ -115,9 +143,14 @@ def _run(args: argparse.Namespace) -> int:
               f'{summary["flagged_samples"]} flagged samples')
     else:
         print('summary: no steady cycle (each is a transition or has a gap): values are null')
+    if recording.has_odometry:
+        print(_swimming_line(summary))
     for what, count in (('joint_states without a matching wrench', 'unmatched_joint_states'),
                         ('wrenches without matching joint_states', 'unmatched_wrenches'),
-                        ('joint_states without the two joints', 'skipped_joint_states')):
+                        ('joint_states without the two joints', 'skipped_joint_states'),
+                        ('odom messages without a matching sample', 'unmatched_odometry'),
+                        ('samples without odom (blank swimming columns)',
+                         'samples_without_odometry')):
         if summary[count]:
             print(f'note: {summary[count]} {what} were left out')
     print(f'wrote {", ".join(path.name for path in paths)} to {out_dir}')

@@ -8,6 +8,9 @@ import numpy as np
 
 from fish_sim.analysis.loader import DYNAMIC, QUASI_STATIC, Recording
 from fish_sim.analysis.parameters import UNKNOWN
+from fish_sim.analysis.swimming import (BODY_PARAMETERS, SWIMMING_COLUMNS,
+                                        SWIMMING_PARAMETER_COLUMNS, aggregate_swimming,
+                                        swimming_columns)
 from fish_sim.dynamics import (DYNAMIC_FIELDS, FIN_FIELDS, QUASI_STATIC_FREQUENCY_RATIO,
                                frequency_validity)
 from fish_sim.errors import FishSimError
@@ -49,7 +52,7 @@ COLUMNS = ('cycle', 't_start_s', 't_end_s', 'period_s', 'frequency_Hz', 'amplitu
            'max_resistance_N', 'mean_power_W', 'max_abs_phi_rad', 'samples', 'flagged_samples',
            'max_gap_s', 'gap', 'transition', 'transition_reason', *PARAMETER_COLUMNS,
            'joint_model', 'mean_damper_power_W', 'natural_frequency_Hz', 'frequency_ratio',
-           'past_resonance', 'relative_change')
+           'past_resonance', 'relative_change', *SWIMMING_COLUMNS)
 
 
 @dataclass
@@ -210,7 +213,10 @@ def _change_windows(recording: Recording, starts: np.ndarray, ends: np.ndarray):
     """[(name, t_from, t_to)] during which a parameter change acts on theta or on the model."""
     windows = []
     frequency_history = recording.parameters.get('frequency', [])
-    for name in (*RAMPED_PARAMETERS, *MODEL_PARAMETERS, JOINT_MODEL_PARAMETER):
+    # The body's parameters act on the swimming fish only (its odom); sim_node applies a change
+    # from the next sample on, like a model parameter.
+    body = BODY_PARAMETERS if recording.has_odometry else ()
+    for name in (*RAMPED_PARAMETERS, *MODEL_PARAMETERS, JOINT_MODEL_PARAMETER, *body):
         history = recording.parameters.get(name, [])
         for previous, change in zip([None, *history], history):
             if previous is None and change.declared:
@@ -319,6 +325,8 @@ def analyze_recording(recording: Recording, hysteresis: float | None = None,
                                       if row['joint_model'] == DYNAMIC else None)
         row.update(_validity(row))
         rows.append(row)
+    for row, swimming in zip(rows, swimming_columns(recording, starts, ends)):
+        row.update(swimming)  # blank without odom
     for run in _runs(rows, steady, steady_tolerance):
         for previous, row in zip(run, run[1:]):
             row['relative_change'] = max(
@@ -398,6 +406,7 @@ def _aggregate(rows: list[dict]) -> dict:
                            else False),
         'large_deflection': any(row['flagged_samples'] for row in rows),
         'not_steady': not_steady,
+        'swimming': aggregate_swimming(rows),  # None without odom
     }
 
 
@@ -414,7 +423,8 @@ def _runs(rows: list[dict], steady: np.ndarray, tolerance: float) -> list[list[d
         if not is_steady:
             continue
         same = previous is not None and all(
-            row[name] == previous[name] for name in (*PARAMETER_COLUMNS, 'joint_model')) and all(
+            row[name] == previous[name] for name in (*PARAMETER_COLUMNS, 'joint_model',
+                                                     *SWIMMING_PARAMETER_COLUMNS)) and all(
             abs(row[name] - previous[name]) <= tolerance * abs(previous[name])
             for name in ('period_s', 'amplitude_rad'))
         if same:
@@ -442,6 +452,8 @@ def _summary(recording: Recording, rows: list[dict], steady: np.ndarray, hystere
              tolerance: float) -> dict:
     steady_rows = [row for row, is_steady in zip(rows, steady) if is_steady]
     empty = dict.fromkeys(_aggregate(rows), None)
+    swimming_parameters = [column[len('param_'):] for column in SWIMMING_PARAMETER_COLUMNS
+                           if recording.has_odometry]
     summary = {
         'bag': str(recording.path),
         'joint_states_topic': recording.joint_states_topic,
@@ -450,6 +462,10 @@ def _summary(recording: Recording, rows: list[dict], steady: np.ndarray, hystere
         'unmatched_joint_states': recording.unmatched_joint_states,
         'unmatched_wrenches': recording.unmatched_wrenches,
         'skipped_joint_states': recording.skipped_joint_states,
+        'odom_topic': recording.odom_topic or None,
+        'unmatched_odometry': recording.unmatched_odometry if recording.has_odometry else None,
+        'samples_without_odometry': (recording.samples_without_odometry
+                                     if recording.has_odometry else None),
         't0_ns': recording.t0_ns,
         'duration_s': float(recording.t[-1]),
         'cycles': len(steady_rows),
@@ -466,7 +482,7 @@ def _summary(recording: Recording, rows: list[dict], steady: np.ndarray, hystere
         'quasi_static_frequency_ratio': QUASI_STATIC_FREQUENCY_RATIO,
         'dynamic_steady_tolerance': DYNAMIC_STEADY_TOLERANCE,
         'unknown_parameters': [name for name in (*RAMPED_PARAMETERS, *MODEL_PARAMETERS,
-                                                 JOINT_MODEL_PARAMETER)
+                                                 JOINT_MODEL_PARAMETER, *swimming_parameters)
                                if not recording.parameters.get(name)],
         'parameters': {
             name: {'node': history[-1].node,

@@ -1,7 +1,10 @@
-"""The paper's Figs. 6-8 from a recording: a quantity and theta against time over two cycles."""
+"""The paper's Figs. 6-8 from a recording: a quantity and theta against time over two cycles;
+with odom, the swimming fish's path and speed."""
 from __future__ import annotations
 
 from pathlib import Path
+
+import numpy as np
 
 from fish_sim.analysis.cycles import Analysis
 from fish_sim.analysis.loader import Recording
@@ -50,7 +53,8 @@ def _align_zeros(axis, twin) -> None:
 
 
 def write_figures(analysis: Analysis, recording: Recording, out_dir: Path) -> list[Path]:
-    """thrust.png, resistance.png, power.png, deflection.png in out_dir; returns the paths."""
+    """thrust.png, resistance.png, power.png, deflection.png in out_dir, and path.png and
+    speed.png if the recording has odom; returns the paths."""
     import matplotlib
     matplotlib.use('Agg')  # files only: never open a window
     from matplotlib import pyplot
@@ -91,4 +95,69 @@ def write_figures(analysis: Analysis, recording: Recording, out_dir: Path) -> li
         figure.savefig(path)
         pyplot.close(figure)
         paths.append(path)
+    if recording.has_odometry and np.isfinite(recording.x).any():
+        paths += [_path_figure(analysis, recording, out_dir / 'path.png', pyplot),
+                  _speed_figure(analysis, recording, out_dir / 'speed.png', pyplot)]
     return paths
+
+
+def _swimming_title(analysis: Analysis) -> str:
+    swimming = analysis.summary.get('swimming')
+    if not swimming:
+        return 'no steady cycle with odom'
+    return (f'steady cycles: mean u = {swimming["mean_surge_m_per_s"]:.4g} m/s, '
+            f'mean yaw rate = {swimming["mean_yaw_rate_rad_per_s"]:.3g} rad/s')
+
+
+def _path_figure(analysis: Analysis, recording: Recording, path: Path, pyplot) -> Path:
+    """path.png: base_link's path in the odom plane, equal axes, the heading at the start of
+    every cycle (and at the last one's end), the first and the last pose marked."""
+    known = np.isfinite(recording.x)
+    t, x, y, psi = (getattr(recording, name)[known] for name in ('t', 'x', 'y', 'psi'))
+    figure, axis = pyplot.subplots(figsize=(7.0, 5.6), dpi=120)
+    axis.plot(x, y, color='tab:blue', linewidth=1.0, label='base_link')
+    marks = np.array([*(row['t_start_s'] for row in analysis.cycles),
+                      analysis.cycles[-1]['t_end_s']])
+    marks = marks[(marks >= t[0]) & (marks <= t[-1])]
+    extent = max(float(np.ptp(x)), float(np.ptp(y)), 1e-3)  # [m]
+    heading = np.interp(marks, t, psi)
+    axis.quiver(np.interp(marks, t, x), np.interp(marks, t, y), np.cos(heading),
+                np.sin(heading), angles='xy', scale_units='xy', scale=1.0 / (0.06 * extent),
+                width=0.004, color='tab:gray', label='heading at each cycle start')
+    axis.plot(x[0], y[0], 'o', color='tab:green', markersize=8, label=f'start (t = {t[0]:.2f} s)')
+    axis.plot(x[-1], y[-1], 's', color='tab:red', markersize=8, label=f'end (t = {t[-1]:.2f} s)')
+    axis.set_aspect('equal', adjustable='datalim')
+    axis.set_xlabel('x in odom [m]')
+    axis.set_ylabel('y in odom [m]')
+    axis.grid(True, alpha=0.3)
+    axis.legend(loc='best', fontsize='small')
+    figure.suptitle(f'Path of base_link ({_swimming_title(analysis)})', fontsize='medium')
+    figure.tight_layout()
+    figure.savefig(path)
+    pyplot.close(figure)
+    return path
+
+
+def _speed_figure(analysis: Analysis, recording: Recording, path: Path, pyplot) -> Path:
+    """speed.png: surge u and the speed over ground |(dx/dt, dy/dt)| = sqrt(u^2 + v^2) per
+    sample, with each cycle's mean surge and speed over ground (distance made good / period)."""
+    figure, axis = pyplot.subplots(figsize=(7.0, 4.4), dpi=120)
+    axis.plot(recording.t, recording.u, color='tab:blue', linewidth=0.8, label='surge $u$')
+    axis.plot(recording.t, np.hypot(recording.u, recording.v), color='tab:orange',
+              linewidth=0.8, label=r'speed over ground $\sqrt{u^2 + v^2}$')
+    rows = [row for row in analysis.cycles if row['mean_surge_m_per_s'] is not None]
+    for name, color, label in (('mean_surge_m_per_s', 'navy', 'cycle mean of $u$'),
+                               ('speed_over_ground_m_per_s', 'darkred',
+                                'cycle distance made good / period')):
+        axis.hlines([row[name] for row in rows], [row['t_start_s'] for row in rows],
+                    [row['t_end_s'] for row in rows], colors=color, linewidth=2.0,
+                    label=label if rows else None)
+    axis.set_xlabel('time t [s]')
+    axis.set_ylabel('speed [m/s]')
+    axis.grid(True, alpha=0.3)
+    axis.legend(loc='best', fontsize='small')
+    figure.suptitle(f'Swimming speed ({_swimming_title(analysis)})', fontsize='medium')
+    figure.tight_layout()
+    figure.savefig(path)
+    pyplot.close(figure)
+    return path

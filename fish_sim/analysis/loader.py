@@ -18,8 +18,12 @@ from fish_sim.errors import FishSimError
 
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
 WRENCH_TYPE = 'geometry_msgs/msg/WrenchStamped'
+ODOMETRY_TYPE = 'nav_msgs/msg/Odometry'
 JOINT_STATES_SUFFIX = 'joint_states'
 WRENCH_SUFFIX = 'fin/wrench'
+ODOM_SUFFIX = 'odom'
+#: The Recording's odom arrays, in decode_odometry's column order.
+ODOMETRY_FIELDS = ('x', 'y', 'psi', 'u', 'v', 'w')
 
 DEFAULT_PEDUNCLE_JOINT = 'peduncle_joint'
 DEFAULT_FIN_JOINT = 'caudal_fin_joint'
@@ -64,12 +68,32 @@ class Recording:
     unmatched_joint_states: int = 0  # joint_states without a wrench of the same stamp
     unmatched_wrenches: int = 0
     skipped_joint_states: int = 0  # messages without the peduncle/fin joint or their values
+    # The free-swimming fish's odom (REP-105), per sample, matched by header.stamp; all None
+    # when the bag has no odom messages, nan for a sample without an odom of its stamp.
+    x: np.ndarray | None = None  # position of base_link in odom [m]
+    y: np.ndarray | None = None  # [m]
+    psi: np.ndarray | None = None  # yaw of base_link in odom [rad], + counter-clockwise (left
+    #                                turn), unwrapped along the samples (continuous)
+    u: np.ndarray | None = None  # surge: twist.linear.x in base_link [m/s], + forward
+    v: np.ndarray | None = None  # sway: twist.linear.y in base_link [m/s], + to the left
+    w: np.ndarray | None = None  # yaw rate: twist.angular.z [rad/s], + counter-clockwise
+    odom_topic: str = ''  # '' without odom
+    unmatched_odometry: int = 0  # odom messages without a sample of the same stamp
 
     def __post_init__(self) -> None:
         if self.dynamic is None:
             self.dynamic = np.zeros(self.t.shape, dtype=bool)
         if self.damper_power is None:
             self.damper_power = np.zeros(self.t.shape)
+
+    @property
+    def has_odometry(self) -> bool:
+        """True if the bag has odom messages of the fish (the arrays x ... w are set)."""
+        return self.x is not None
+
+    @property
+    def samples_without_odometry(self) -> int:
+        return int(np.sum(~np.isfinite(self.x))) if self.has_odometry else 0
 
     @property
     def alpha(self) -> np.ndarray:
@@ -103,6 +127,23 @@ def _pick_topic(topics: list[TopicInfo], suffix: str, msgtype: str, override: st
     return names[0] if names else None
 
 
+def _pick_odom_topic(topics: list[TopicInfo], namespace: str,
+                     override: str | None) -> str | None:
+    """The fish's odom: --odom-topic, else `<ns>/odom`, else the one Odometry topic named
+    `odom` or ending in `/odom` under the fish's namespace (None: none; several: an error)."""
+    if override is not None:
+        return _pick_topic(topics, ODOM_SUFFIX, ODOMETRY_TYPE, override, 'odom')
+    prefix = namespace.rstrip('/') + '/'
+    names = sorted(t.name for t in topics if t.msgtype == ODOMETRY_TYPE
+                   and t.name.startswith(prefix) and t.name.endswith('/' + ODOM_SUFFIX))
+    if prefix + ODOM_SUFFIX in names:
+        return prefix + ODOM_SUFFIX
+    if len(names) > 1:
+        raise FishSimError(f'several odom topics ({", ".join(names)}): choose one with '
+                           '--odom-topic')
+    return names[0] if names else None
+
+
 def _describe_topics(topics: list[TopicInfo]) -> str:
     listed = sorted({f'{t.name} ({t.msgtype})' for t in topics})
     return ', '.join(listed) if listed else 'none'
@@ -133,6 +174,51 @@ def decode_wrenches(raws: list[bytes], typestore=None) -> tuple[np.ndarray, np.n
         stamps[index] = _stamp_ns(message.header)
         values[index] = (force.x, force.y, force.z, torque.x, torque.y, torque.z)
     return stamps, values
+
+
+def decode_odometry(raws: list[bytes], typestore=None) -> tuple[np.ndarray, np.ndarray]:
+    """(header.stamp [ns], N x 6) of raw nav_msgs/Odometry CDR.
+
+    Columns: x, y [m] (pose.position), psi [rad] in [-pi, pi] (the yaw of pose.orientation,
+    psi = atan2(2(q_w q_z + q_x q_y), 1 - 2(q_y^2 + q_z^2)), + counter-clockwise seen from +z),
+    u, v [m/s] (twist.linear.x, .y: surge + forward, sway + left, in base_link as REP-105 has
+    it), w [rad/s] (twist.angular.z, + counter-clockwise).
+    """
+    typestore = typestore or bag_reader.typestore()
+    stamps = np.empty(len(raws), dtype=np.int64)
+    values = np.empty((len(raws), 6))
+    for index, raw in enumerate(raws):
+        message = _deserialize(typestore, raw, ODOMETRY_TYPE)
+        pose, twist = message.pose.pose, message.twist.twist
+        q = pose.orientation
+        psi = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        stamps[index] = _stamp_ns(message.header)
+        values[index] = (pose.position.x, pose.position.y, psi, twist.linear.x,
+                         twist.linear.y, twist.angular.z)
+    return stamps, values
+
+
+def match_odometry(stamps: np.ndarray, raws: list[bytes],
+                   typestore=None) -> tuple[np.ndarray | None, int]:
+    """(N x 6 per sample of `stamps`, columns ODOMETRY_FIELDS; odom messages left over).
+
+    An odom message belongs to the sample of its header.stamp (sim_node stamps it with the
+    command's stamp); a sample without one gets nan; a stamp seen twice is used once. psi is
+    unwrapped along the samples that have odom. None without odom messages.
+    """
+    if not raws:
+        return None, 0
+    odom_stamps, values = decode_odometry(raws, typestore)
+    odom_stamps, first = np.unique(odom_stamps, return_index=True)
+    values = values[first]
+    _, sample_index, odom_index = np.intersect1d(stamps, odom_stamps, assume_unique=True,
+                                                 return_indices=True)
+    arrays = np.full((stamps.size, 6), np.nan)
+    arrays[sample_index] = values[odom_index]
+    arrays[~np.all(np.isfinite(arrays), axis=1)] = np.nan
+    finite = np.isfinite(arrays[:, 2])
+    arrays[finite, 2] = np.unwrap(arrays[finite, 2])
+    return arrays, int(odom_stamps.size - sample_index.size)
 
 
 def decode_joint_states(raws: list[bytes], peduncle_joint: str, fin_joint: str,
@@ -179,10 +265,13 @@ def decode_joint_states(raws: list[bytes], peduncle_joint: str, fin_joint: str,
 def load_recording(path: str | Path, joint_states_topic: str | None = None,
                    wrench_topic: str | None = None, peduncle_joint: str = DEFAULT_PEDUNCLE_JOINT,
                    fin_joint: str = DEFAULT_FIN_JOINT,
-                   params_file: str | Path | None = None) -> Recording:
-    """Read joint_states, fin/wrench and the fish's parameters of a bag into a Recording.
+                   params_file: str | Path | None = None,
+                   odom_topic: str | None = None) -> Recording:
+    """Read joint_states, fin/wrench, the fish's odom if any, and the fish's parameters of a
+    bag into a Recording.
 
-    Topics are found by name suffix and type (namespaced or remapped names work) unless given.
+    Topics are found by name suffix and type (namespaced or remapped names work) unless given;
+    the odom in the fish's namespace (_pick_odom_topic).
     The parameters come from the fish's node_parameters, /parameter_events of its nodes and
     `params_file` (fish_sim.analysis.parameters); what none gives is unknown.
     Raises FishSimError (one readable line) for a missing, unreadable, foreign or empty bag.
@@ -205,7 +294,9 @@ def load_recording(path: str | Path, joint_states_topic: str | None = None,
         snapshots = snapshot_topic(joint_topic)
         snapshot_topics = [t.name for t in topics
                            if t.name == snapshots and t.msgtype == PARAMETER_EVENT_TYPE]
-        by_topic = bag.read([joint_topic, wrench_topic_name, *event_topics, *snapshot_topics])
+        odom_name = _pick_odom_topic(topics, namespace_of(joint_topic), odom_topic)
+        by_topic = bag.read([joint_topic, wrench_topic_name, *event_topics, *snapshot_topics,
+                             *([odom_name] if odom_name else [])])
     joint_raw = by_topic.get(joint_topic, [])
     wrench_raw = by_topic.get(wrench_topic_name, [])
     if not joint_raw or not wrench_raw:
@@ -266,6 +357,8 @@ def load_recording(path: str | Path, joint_states_topic: str | None = None,
     t = (stamps - t0) * 1e-9
     dynamic, power, damper_power = model_power(t, parameters, theta_dot, phi_dot, resistance,
                                                torque_z)
+    odometry, unmatched_odometry = match_odometry(
+        stamps, [raw for _, raw in by_topic.get(odom_name, [])], typestore)
     return Recording(
         path=path, t0_ns=t0, stamp_ns=stamps, t=t,
         theta=theta.copy(), theta_dot=theta_dot.copy(), phi=phi.copy(), phi_dot=phi_dot.copy(),
@@ -275,7 +368,10 @@ def load_recording(path: str | Path, joint_states_topic: str | None = None,
         joint_states_topic=joint_topic, wrench_topic=wrench_topic_name,
         unmatched_joint_states=int(joint_stamps.size - stamps.size),
         unmatched_wrenches=int(wrench_stamps.size - stamps.size),
-        skipped_joint_states=int((~usable).sum()))
+        skipped_joint_states=int((~usable).sum()),
+        **({} if odometry is None else dict(zip(ODOMETRY_FIELDS, odometry.T.copy()))),
+        odom_topic=odom_name if odometry is not None else '',
+        unmatched_odometry=unmatched_odometry)
 
 
 def values_at(history: list[ParameterChange], t: np.ndarray, default):
