@@ -1,0 +1,229 @@
+"""simulate_free: model S1 for many drive cases at once, from rest, on the exact drive of eq. (1).
+
+Pure Python and numpy (no rclpy). The same equations as the stepper (fish_sim.physics.motion),
+on arrays: every case is integrated by classical RK4 with its own step h = T/samples_per_cycle
+(T = 1/f), so the drive's phase at every half step, pi*j/samples_per_cycle, is the same for all
+cases. The means are exact integrals: the state carries the running integrals of u, F_T, the
+drive's power and the two dissipations (advanced by the same RK4), and a mean over a window is
+their difference over its span.
+"""
+from __future__ import annotations
+
+import math
+import numbers
+from typing import NamedTuple
+
+import numpy as np
+
+from fish_sim.model import FinParameters
+from fish_sim.physics.hull import HullParameters
+from fish_sim.physics.motion import BodyState, Drive, evaluate, rk4_step, swim_constants
+
+#: settled: the means of u and w over the last window and the one before differ by at most this
+#: fraction of the speed scale, |du| + L*|dw| <= tolerance*(|u_mean| + L*|w_mean|). A mean that
+#: still drifts by 1e-4 a window of 3 cycles is within ~1e-3 of its limit at the Fig. 6 drive,
+#: whose transient decays over ~30 s.
+SETTLED_TOLERANCE = 1e-4
+
+#: the integrals carried beside the body's state, in this order (integrands of `_rates`)
+INTEGRALS = ('surge', 'thrust', 'power', 'fin_dissipation', 'hull_dissipation')
+
+
+class FreeSwimStatistics(NamedTuple):
+    """Per case (arrays of the case shape), over the last `last_cycles` cycles."""
+
+    mean_surge: np.ndarray  # mean u [m/s]
+    mean_yaw_rate: np.ndarray  # heading change over the window / its span [rad/s]
+    yaw_amplitude: np.ndarray  # half the peak-to-peak of psi - mean_yaw_rate*t [rad]
+    mean_thrust: np.ndarray  # mean F_T [N]
+    mean_power: np.ndarray  # mean tau_drive*theta_dot [W]
+    mean_fin_dissipation: np.ndarray  # mean -F_h . V_f [W]
+    mean_hull_dissipation: np.ndarray  # mean -(X_h*u + Y_h*v + N_h*w) [W]
+    settled: np.ndarray  # bool: see SETTLED_TOLERANCE
+    cycles: np.ndarray  # int: cycles integrated (duration*f, rounded)
+
+
+class FreeSwimResult(NamedTuple):
+    """simulate_free's result; `window` arrays are case shape + (last_cycles*samples + 1,)."""
+
+    statistics: FreeSwimStatistics
+    t: np.ndarray  # [s] of the window's samples, from the start
+    window: BodyState  # u, v, w, x, y, psi at those samples
+    final: BodyState  # the state at the end (case shape)
+
+
+def _check_count(name: str, value, least: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < least:
+        raise ValueError(f'{name} must be an integer >= {least}, got {value!r}')
+
+
+def _drive_arrays(amplitude, frequency, neutral_angle, duration):
+    """The drive cases as flat float arrays, and their shape; ValueError for bad values."""
+    arrays = {}
+    for name, value in (('amplitude', amplitude), ('frequency', frequency),
+                        ('neutral_angle', neutral_angle), ('duration', duration)):
+        array = np.asarray(value)
+        if array.dtype.kind not in 'iuf' or not np.all(np.isfinite(array)):
+            raise ValueError(f'{name} must be finite numbers, got {value!r}')
+        arrays[name] = array.astype(float)
+    for name in ('frequency', 'duration'):
+        if np.any(arrays[name] <= 0.0):
+            raise ValueError(f'{name} must be > 0 everywhere')
+    shape = np.broadcast_shapes(*(a.shape for a in arrays.values()))
+    return {name: np.broadcast_to(a, shape).ravel() for name, a in arrays.items()}, shape
+
+
+def _rates_function(hull: HullParameters):
+    """y' of (u, v, w, x, y, psi, *INTEGRALS) on arrays of cases."""
+    k, fin = swim_constants(hull), hull.fin
+
+    def rates(state: tuple, drive: Drive) -> tuple:
+        body = BodyState(*state[:6])
+        result = evaluate(k, fin, body, drive)
+        return (*result.rates, body.u, result.load.fin.thrust, result.power,
+                result.fin_dissipation, result.hull_dissipation)
+
+    return rates
+
+
+class _Drive(NamedTuple):
+    """Eq. (1) per case at the half steps j of a cycle, phase pi*j/samples for every case."""
+
+    neutral: np.ndarray  # theta0 [rad]
+    amplitude: np.ndarray  # A [rad]
+    rate: np.ndarray  # A*omega [rad/s]
+    acceleration: np.ndarray  # -A*omega^2 [rad/s^2]
+    sin: np.ndarray  # sin(pi*j/samples), j = 0 ... 2*samples
+    cos: np.ndarray
+
+    @classmethod
+    def of_cases(cls, neutral, amplitude, frequency, samples: int) -> _Drive:
+        phase = np.arange(2 * samples + 1) * (math.pi / samples)
+        omega = 2.0 * math.pi * frequency
+        return cls(neutral, amplitude, amplitude * omega, -amplitude * omega * omega,
+                   np.sin(phase), np.cos(phase))
+
+    def subset(self, keep: np.ndarray) -> _Drive:
+        return self._replace(neutral=self.neutral[keep], amplitude=self.amplitude[keep],
+                             rate=self.rate[keep], acceleration=self.acceleration[keep])
+
+    def at(self, j: int) -> Drive:
+        """theta, theta_dot, theta_ddot of eq. (1) at half step j."""
+        sin_j, cos_j = self.sin[j], self.cos[j]
+        return Drive(self.neutral + self.amplitude * sin_j, self.rate * cos_j,
+                     self.acceleration * sin_j)
+
+
+def _extreme(values: np.ndarray) -> np.ndarray:
+    """Max over axis 0 of samples of a smooth signal, refined by the parabola through the
+    largest sample and its neighbours (the sample itself at the ends of the window)."""
+    index = np.argmax(values, axis=0)
+    inner = np.clip(index, 1, values.shape[0] - 2)
+    columns = np.arange(values.shape[1])
+    y0, y1, y2 = (values[inner + offset, columns] for offset in (-1, 0, 1))
+    curvature = y0 - 2.0 * y1 + y2
+    with np.errstate(divide='ignore', invalid='ignore'):
+        refined = y1 - (y0 - y2) ** 2 / (8.0 * curvature)
+    usable = (index == inner) & (curvature < 0.0)
+    return np.where(usable, refined, values[index, columns])
+
+
+def _integrate(rates, drive: _Drive, step: np.ndarray, cycles: np.ndarray, samples: int,
+               last_cycles: int):
+    """Every case from rest for its `cycles` cycles; returns (at_cycle_starts, window, final).
+
+    at_cycle_starts: (psi, *INTEGRALS) at every cycle start and the end, (6, cycles + 1, cases);
+    window: (u, v, w, x, y, psi) at every step of each case's last `last_cycles` cycles and its
+    end, (6, last_cycles*samples + 1, cases); final: the state at each case's end.
+    """
+    n = cycles.size
+    at_cycle_starts = np.full((1 + len(INTEGRALS), cycles.max() + 1, n), np.nan)
+    window = np.empty((6, last_cycles * samples + 1, n))
+    final = np.empty((6 + len(INTEGRALS), n))
+    state = tuple(np.zeros(n) for _ in range(6 + len(INTEGRALS)))
+    index = np.arange(n)  # the cases still running
+    for cycle in range(cycles.max()):
+        keep = cycles[index] > cycle
+        if not np.all(keep):
+            index, step, drive = index[keep], step[keep], drive.subset(keep)
+            state = tuple(x[keep] for x in state)
+        at_cycle_starts[:, cycle, index] = state[5:]
+        slot = cycle - (cycles[index] - last_cycles)  # this cycle's place in the window
+        recording = slot >= 0
+        trace = np.empty((samples, 6, index.size))
+        for sample in range(samples):
+            trace[sample] = state[:6]
+            state = rk4_step(rates, state, step, drive.at(2 * sample),
+                             drive.at(2 * sample + 1), drive.at(2 * sample + 2))
+        if not all(np.all(np.isfinite(x)) for x in state):
+            raise ValueError('the body diverged in some cases (non-finite state)')
+        for place in np.unique(slot[recording]):
+            chosen = slot == place
+            window[:, place * samples:(place + 1) * samples, index[chosen]] = \
+                np.moveaxis(trace[:, :, chosen], 0, 1)
+        ending = cycles[index] == cycle + 1
+        at_cycle_starts[:, cycle + 1, index[ending]] = np.array(state[5:])[:, ending]
+        final[:, index[ending]] = np.array(state)[:, ending]
+        window[:, -1, index[ending]] = np.array(state[:6])[:, ending]
+    return at_cycle_starts, window, final
+
+
+def _statistics(at_cycle_starts, window, cycles, period, last_cycles: int,
+                length: float) -> FreeSwimStatistics:
+    """The window's means from the integrals (exact), yaw rate and amplitude from psi."""
+    columns = np.arange(cycles.size)
+    end, start = at_cycle_starts[:, cycles, columns], \
+        at_cycle_starts[:, cycles - last_cycles, columns]
+    before = at_cycle_starts[:, np.maximum(cycles - 2 * last_cycles, 0), columns]
+    before[:, cycles < 2 * last_cycles] = np.nan  # no earlier window: not settled
+    span = last_cycles * period
+    mean, previous = (end - start) / span, (start - before) / span  # rows: psi, *INTEGRALS
+    yaw_rate, surge = mean[0], mean[1]
+    psi = window[5]
+    t = np.linspace(0.0, 1.0, psi.shape[0])[:, None] * span  # from the window's start
+    detrended = psi - yaw_rate * t
+    amplitude = 0.5 * (_extreme(detrended) + _extreme(-detrended))
+    scale = np.abs(surge) + length * np.abs(yaw_rate)  # [m/s]
+    change = np.abs(surge - previous[1]) + length * np.abs(yaw_rate - previous[0])
+    return FreeSwimStatistics(
+        mean_surge=surge, mean_yaw_rate=yaw_rate, yaw_amplitude=amplitude,
+        mean_thrust=mean[2], mean_power=mean[3], mean_fin_dissipation=mean[4],
+        mean_hull_dissipation=mean[5], settled=change <= SETTLED_TOLERANCE * scale,
+        cycles=cycles)
+
+
+def simulate_free(hull: HullParameters, fin: FinParameters | None, amplitude, frequency,
+                  neutral_angle=0.0, duration=60.0, samples_per_cycle: int = 100, *,
+                  last_cycles: int = 3) -> FreeSwimResult:
+    """Model S1 from rest for every drive case (A [rad], f [Hz], theta0 [rad], duration [s],
+    broadcast together), all at once, on the exact drive of eq. (1).
+
+    Each case runs round(duration*f) whole cycles of `samples_per_cycle` RK4 steps; statistics
+    over its last `last_cycles` cycles. `fin`, when given, replaces the hull's fin.
+    """
+    _check_count('samples_per_cycle', samples_per_cycle, 4)
+    _check_count('last_cycles', last_cycles, 1)
+    if fin is not None:
+        hull = hull.with_fin(fin)
+    cases, shape = _drive_arrays(amplitude, frequency, neutral_angle, duration)
+    cycles = np.rint(cases['duration'] * cases['frequency']).astype(int)
+    if np.any(cycles < last_cycles):
+        raise ValueError(f'duration*frequency must be >= last_cycles ({last_cycles}) cycles')
+    period = 1.0 / cases['frequency']
+    drive = _Drive.of_cases(cases['neutral_angle'], cases['amplitude'], cases['frequency'],
+                            samples_per_cycle)
+    at_cycle_starts, window, final = _integrate(
+        _rates_function(hull), drive, period / samples_per_cycle, cycles, samples_per_cycle,
+        last_cycles)
+    statistics = _statistics(at_cycle_starts, window, cycles, period, last_cycles,
+                             hull.body_length)
+    t = (cycles - last_cycles) * period + np.linspace(0.0, 1.0, window.shape[1])[:, None] \
+        * (last_cycles * period)
+
+    def per_case(array):  # (samples, cases) -> shape + (samples,)
+        return np.moveaxis(array, 0, -1).reshape(shape + array.shape[:1])
+
+    return FreeSwimResult(
+        statistics=FreeSwimStatistics(*(np.reshape(x, shape) for x in statistics)),
+        t=per_case(t), window=BodyState(*(per_case(x) for x in window)),
+        final=BodyState(*(np.reshape(x, shape) for x in final[:6])))

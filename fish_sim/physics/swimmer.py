@@ -1,0 +1,209 @@
+"""FreeSwimmer: model S1 advanced command by command (the per-message path of sim_node).
+
+Pure Python and numpy (no rclpy). Between two commands the peduncle follows the quintic Hermite
+interpolant of their theta, theta_dot, theta_ddot (the one fish_sim.dynamics' DynamicFin uses),
+and the body's state (u, v, w, x, y, psi) is integrated by classical RK4 with n equal sub-steps:
+    n = ceil(dt / min(MAX_SUBSTEP, RATE_FACTOR/lambda))
+lambda [1/s] bounds the fastest rate of the linearised body: the fin's drag damps sway and yaw
+at 2c|v_eff|*(1/m22 + R^2/J_h) (R = L/2 + r, the fin centre's largest distance from the
+centroid), the hull's drag at 2*d_x|u|/m11 + 2*d_y|v|/m22 + 2*d_w|w|/J_h; |v_eff| is bounded by
+|r*theta_dot| at both commands plus |u| + |v| + R*|w|. At 200 Hz commands of the Table-1 fish
+this is one RK4 step per command.
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+from fish_sim.dynamics import _quintic_hermite
+from fish_sim.model import DeflectionError, FinParameters
+from fish_sim.physics.hull import HullParameters
+from fish_sim.physics.motion import (BodyState, Drive, Evaluation, SwimConstants,
+                                     deflection_rate, evaluate, rk4_step, swim_constants)
+
+#: [s] the longest RK4 sub-step: one step per command at 200 Hz; at f = 2 Hz (100 steps a
+#: cycle) the reference numbers are met to ~1e-5 (msg_docs/swimming.md).
+MAX_SUBSTEP = 0.005
+
+#: h*lambda at most this: RK4 is stable to h*lambda = 2.78 and its relative error per step on
+#: a decaying mode is ~(h*lambda)^5/120, 3e-4 at 0.5.
+RATE_FACTOR = 0.5
+
+
+class SwimSample(NamedTuple):
+    """The free-swimming fish at one command (floats)."""
+
+    state: BodyState  # after the step
+    u_dot: float  # body-frame accelerations [m/s^2, m/s^2, rad/s^2]
+    v_dot: float
+    w_dot: float
+    phi: float  # fin-joint deflection [rad], eq. (8) with v -> v_eff
+    phi_dot: float  # [rad/s], analytic (eq. 8 differentiated; jerk 0 in `evaluate`)
+    alpha: float  # theta + phi [rad], eq. (3)
+    v_eff: float  # fin centre's velocity relative to the water along e_theta [m/s]
+    thrust: float  # F_T = F_h . x_hat [N], eq. (9)
+    resistance: float  # F_D = F_h . e_theta [N], eq. (5)
+    normal_force: float  # N [N], F_h = N*n_f (fish_sim.model.plate_force(N, alpha))
+    drive_torque: float  # tau_drive = -r*(F_h - m*a_f) . e_theta [N*m] about +z
+    joint_torque: float  # T_k [N*m], eq. (7)
+    power: float  # tau_drive*theta_dot [W], the drive's power
+    fin_dissipation: float  # -F_h . V_f [W]
+    hull_dissipation: float  # -(X_h*u + Y_h*v + N_h*w) [W]
+    large_deflection: bool  # |phi| > fish_sim.model.SMALL_DEFLECTION_LIMIT
+    multiple_roots: bool  # eq. (8) had several roots (the smallest |phi| is taken)
+
+
+def _check_finite(**values: float) -> None:
+    if math.isfinite(sum(values.values())):
+        return
+    for name, value in values.items():
+        if not math.isfinite(value):
+            raise ValueError(f'{name} must be finite, got {value!r}')
+    raise ValueError(f'values too large for the model: {values!r}')
+
+
+class _Interpolant:
+    """The quintic Hermite drive between two commands, in s = tau/dt in [0, 1]."""
+
+    def __init__(self, dt: float, start: Drive, end: Drive) -> None:
+        self.dt, self.start, self.end = dt, start, end
+        self.coefficients = _quintic_hermite(dt, *start, *end)  # (v0, a0/2, c3, c4, c5)
+
+    def at(self, s: float) -> Drive:
+        if s == 1.0:
+            return self.end
+        v0, a0, c3, c4, c5 = self.coefficients
+        dt = self.dt
+        rise = s * (v0 + s * (a0 + s * (c3 + s * (c4 + s * c5))))
+        rate = v0 + s * (2.0 * a0 + s * (3.0 * c3 + s * (4.0 * c4 + s * 5.0 * c5)))
+        curvature = 2.0 * a0 + s * (6.0 * c3 + s * (12.0 * c4 + s * 20.0 * c5))
+        return Drive(self.start.theta + rise, rate / dt, curvature / (dt * dt))
+
+    def jerk(self, s: float) -> float:
+        """d^3 theta/dt^3 [rad/s^3] of the interpolant."""
+        _, _, c3, c4, c5 = self.coefficients
+        return (6.0 * c3 + s * (24.0 * c4 + s * 60.0 * c5)) / self.dt ** 3
+
+
+class FreeSwimmer:
+    """Model S1 for sim_node: `reset()`, `evaluate(...)` at the first command, then one
+    `step(dt, previous command, this command)` per command. A step that gives a non-finite
+    result raises ValueError and leaves the state unchanged."""
+
+    def __init__(self, hull: HullParameters, fin: FinParameters | None = None) -> None:
+        self.set_parameters(hull, fin)
+        self.reset()
+
+    def set_parameters(self, hull: HullParameters, fin: FinParameters | None = None) -> None:
+        """New parameters, same state (the motion goes on). `fin`, when given, replaces the
+        hull's fin (ValueError if M > m then fails)."""
+        if not isinstance(hull, HullParameters):
+            raise ValueError(f'hull must be a HullParameters, got {hull!r}')
+        if fin is not None and not isinstance(fin, FinParameters):
+            raise ValueError(f'fin must be a FinParameters (joint_model quasi_static), '
+                             f'got {fin!r}')
+        self._hull = hull if fin is None else hull.with_fin(fin)
+        self._constants: SwimConstants = swim_constants(self._hull)
+        reach = -self._hull.joint_position + self._hull.fin.lever_arm  # R = L/2 + r [m]
+        k = self._constants
+        # lambda = fin_rate*|v_eff| + hull terms [1/s] (module docstring)
+        self._fin_rate = 2.0 * self._hull.fin.drag_factor * (1.0 / k.m22 + reach * reach / k.J_h)
+        self._reach = reach
+
+    @property
+    def hull(self) -> HullParameters:
+        return self._hull
+
+    @property
+    def fin(self) -> FinParameters:
+        return self._hull.fin
+
+    @property
+    def state(self) -> BodyState:
+        return self._state
+
+    def reset(self, state: BodyState | None = None) -> None:
+        """At rest at the odom origin, heading 0 (or at `state`)."""
+        state = BodyState() if state is None else BodyState(*(float(x) for x in state))
+        _check_finite(**state._asdict())
+        self._state = state
+
+    def substeps(self, dt: float, start: Drive, end: Drive) -> int:
+        """RK4 sub-steps for this command interval (the rule of the module docstring)."""
+        k, s = self._constants, self._state
+        r = self._hull.fin.lever_arm
+        speed = (max(abs(r * start.theta_dot), abs(r * end.theta_dot)) + abs(s.u) + abs(s.v)
+                 + self._reach * abs(s.w))
+        rate = (self._fin_rate * speed + 2.0 * k.d_x * abs(s.u) / k.m11
+                + 2.0 * k.d_y * abs(s.v) / k.m22 + 2.0 * k.d_w * abs(s.w) / k.J_h)
+        longest = min(MAX_SUBSTEP, RATE_FACTOR / rate) if rate > 0.0 else MAX_SUBSTEP
+        return max(1, math.ceil(dt / longest - 1e-9))  # 1e-9: dt == longest is one step
+
+    def evaluate(self, theta: float, theta_dot: float, theta_ddot: float) -> SwimSample:
+        """The outputs at the current state for this command, without integrating."""
+        _check_finite(theta=theta, theta_dot=theta_dot, theta_ddot=theta_ddot)
+        return self._sample(self._state, Drive(theta, theta_dot, theta_ddot), 0.0)
+
+    def step(self, dt: float, theta0: float, theta_dot0: float, theta_ddot0: float,
+             theta1: float, theta_dot1: float, theta_ddot1: float) -> SwimSample:
+        """Integrate from the previous command (0) to this one (1), dt [s] apart; returns the
+        outputs at command 1."""
+        if not (dt > 0.0 and math.isfinite(dt)):
+            raise ValueError(f'dt must be finite and > 0 s, got {dt!r}')
+        _check_finite(theta0=theta0, theta_dot0=theta_dot0, theta_ddot0=theta_ddot0,
+                      theta1=theta1, theta_dot1=theta_dot1, theta_ddot1=theta_ddot1)
+        drive = _Interpolant(dt, Drive(theta0, theta_dot0, theta_ddot0),
+                             Drive(theta1, theta_dot1, theta_ddot1))
+        n = self.substeps(dt, drive.start, drive.end)
+        h = dt / n
+        state = tuple(self._state)
+        try:
+            for index in range(n):
+                state = rk4_step(self._rates, state, h, drive.at(index / n),
+                                 drive.at((index + 0.5) / n), drive.at((index + 1) / n))
+            if not math.isfinite(sum(state)):
+                raise ValueError(f'the body diverged: {BodyState(*state)}')
+            sample = self._sample(BodyState(*(float(x) for x in state)), drive.end,
+                                  drive.jerk(1.0))
+        except (DeflectionError, OverflowError) as error:
+            raise ValueError(f'the body diverged: {error}') from None
+        self._state = sample.state
+        return sample
+
+    def _rates(self, state: tuple, drive: Drive) -> tuple:
+        return evaluate(self._constants, self._hull.fin, BodyState(*state), drive).rates
+
+    def _sample(self, state: BodyState, drive: Drive, jerk: float) -> SwimSample:
+        result = evaluate(self._constants, self._hull.fin, state, drive)
+        return _to_sample(self._hull.fin, state, drive, jerk, result)
+
+
+def _to_sample(fin: FinParameters, state: BodyState, drive: Drive, jerk: float,
+               result: Evaluation) -> SwimSample:
+    """SwimSample of an evaluation; ValueError if any of its numbers is not finite."""
+    balance = result.load.fin
+    u_dot, v_dot, w_dot = (float(x) for x in result.rates[:3])
+    sample = SwimSample(
+        state=state, u_dot=u_dot, v_dot=v_dot, w_dot=w_dot, phi=balance.phi,
+        phi_dot=float(deflection_rate(fin, result, state, drive, jerk)),
+        alpha=balance.alpha, v_eff=float(result.load.v_eff), thrust=balance.thrust,
+        resistance=balance.resistance, normal_force=balance.normal_force,
+        drive_torque=float(result.drive_torque), joint_torque=balance.joint_torque,
+        power=float(result.power), fin_dissipation=float(result.fin_dissipation),
+        hull_dissipation=float(result.hull_dissipation),
+        large_deflection=bool(balance.large_deflection),
+        multiple_roots=bool(balance.multiple_roots))
+    if not math.isfinite(sum(sample[1:16])):
+        raise ValueError(f'non-finite outputs: {sample}')
+    return sample
+
+
+def held_still(hull: HullParameters, theta: float, theta_dot: float, theta_ddot: float,
+               theta_jerk: float = 0.0) -> SwimSample:
+    """The outputs with the body held still (u = v = w = 0, no acceleration): the paper's
+    tethered fish, v_eff = r*theta_dot and tau_drive = -r*(F_h - m*p_ddot) . e_theta
+    = -r*(F_D + F_m)."""
+    _check_finite(theta=theta, theta_dot=theta_dot, theta_ddot=theta_ddot, theta_jerk=theta_jerk)
+    body, drive = BodyState(), Drive(theta, theta_dot, theta_ddot)
+    result = evaluate(swim_constants(hull), hull.fin, body, drive, accelerations=(0.0, 0.0, 0.0))
+    return _to_sample(hull.fin, body, drive, theta_jerk, result)
