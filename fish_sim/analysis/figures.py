@@ -122,8 +122,8 @@ def _path_figure(analysis: Analysis, recording: Recording, path: Path, pyplot) -
     extent = max(float(np.ptp(x)), float(np.ptp(y)), 1e-3)  # [m]
     heading = np.interp(marks, t, psi)
     axis.quiver(np.interp(marks, t, x), np.interp(marks, t, y), np.cos(heading),
-                np.sin(heading), angles='xy', scale_units='xy', scale=1.0 / (0.06 * extent),
-                width=0.004, color='tab:gray', label='heading at each cycle start')
+                np.sin(heading), angles='xy', scale_units='xy', scale=1.0 / (0.08 * extent),
+                width=0.005, color='0.25', zorder=3, label='heading at each cycle start')
     axis.plot(x[0], y[0], 'o', color='tab:green', markersize=8, label=f'start (t = {t[0]:.2f} s)')
     axis.plot(x[-1], y[-1], 's', color='tab:red', markersize=8, label=f'end (t = {t[-1]:.2f} s)')
     axis.set_aspect('equal', adjustable='datalim')
@@ -139,16 +139,16 @@ def _path_figure(analysis: Analysis, recording: Recording, path: Path, pyplot) -
 
 
 def _speed_figure(analysis: Analysis, recording: Recording, path: Path, pyplot) -> Path:
-    """speed.png: surge u and the speed over ground |(dx/dt, dy/dt)| = sqrt(u^2 + v^2) per
-    sample, with each cycle's mean surge and speed over ground (distance made good / period)."""
+    """speed.png: surge u and the path speed |(dx/dt, dy/dt)| = sqrt(u^2 + v^2) per sample,
+    with each cycle's mean surge and speed over ground (distance made good / period)."""
     figure, axis = pyplot.subplots(figsize=(7.0, 4.4), dpi=120)
     axis.plot(recording.t, recording.u, color='tab:blue', linewidth=0.8, label='surge $u$')
     axis.plot(recording.t, np.hypot(recording.u, recording.v), color='tab:orange',
-              linewidth=0.8, label=r'speed over ground $\sqrt{u^2 + v^2}$')
+              linewidth=0.8, label=r'path speed $\sqrt{u^2 + v^2}$')
     rows = [row for row in analysis.cycles if row['mean_surge_m_per_s'] is not None]
     for name, color, label in (('mean_surge_m_per_s', 'navy', 'cycle mean of $u$'),
                                ('speed_over_ground_m_per_s', 'darkred',
-                                'cycle distance made good / period')):
+                                'speed over ground (distance made good / period)')):
         axis.hlines([row[name] for row in rows], [row['t_start_s'] for row in rows],
                     [row['t_end_s'] for row in rows], colors=color, linewidth=2.0,
                     label=label if rows else None)

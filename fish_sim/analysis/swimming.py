@@ -105,9 +105,12 @@ def _half_range(values: np.ndarray) -> float:
     return 0.5 * float(np.max(values) - np.min(values))
 
 
-def cycle_swimming(recording: Recording, start: float, end: float,
-                   body: Body) -> SwimmingCycle | None:
-    """The statistics of the cycle [start, end) [s]; None if a sample it needs has no odom."""
+def cycle_swimming(recording: Recording, start: float, end: float, body: Body,
+                   drive_power: np.ndarray) -> SwimmingCycle | None:
+    """The statistics of the cycle [start, end) [s]; None if a sample it needs has no odom.
+
+    drive_power: tau_drive*theta_dot per sample [W], the power the drive puts into the joint.
+    """
     t = recording.t
     first, last = np.searchsorted(t, start, 'left'), np.searchsorted(t, end, 'left')
     around = slice(first - 1, last + 1)  # the samples inside and the two that bracket the ends
@@ -132,8 +135,7 @@ def cycle_swimming(recording: Recording, start: float, end: float,
     lateral = (unrolled * np.exp(-1j * direction)).imag  # e [m], + left of the mean path
     ground_speed = float(abs(unrolled[-1])) / period
     surge = float(np.trapezoid(node(recording.u), times)) / period  # U [m/s]
-    drive_power = float(np.trapezoid(node(recording.drive_torque * recording.theta_dot),
-                                     times)) / period  # [W]
+    mean_power = float(np.trapezoid(node(drive_power), times)) / period  # [W]
     # The fin's trailing edge in base_link [m]: x_j - l*cos(theta) - b*cos(alpha),
     # -l*sin(theta) - b*sin(alpha), alpha = theta + phi, x_j = -L/2 (nan if one is unknown);
     # its lateral excursion: e + the lateral part of that offset turned by d - beta.
@@ -156,8 +158,8 @@ def cycle_swimming(recording: Recording, start: float, end: float,
         sway_amplitude_m=_half_range(lateral),
         tail_excursion_m=_known(tail_excursion),
         strouhal_number=(_known(tail_excursion / (period * surge)) if forward else None),
-        mean_drive_power_W=drive_power,
-        cost_of_transport=(_known(drive_power / (body.body_mass * STANDARD_GRAVITY * surge))
+        mean_drive_power_W=mean_power,
+        cost_of_transport=(_known(mean_power / (body.body_mass * STANDARD_GRAVITY * surge))
                            if forward else None))
 
 
@@ -166,7 +168,8 @@ def swimming_columns(recording: Recording, starts: np.ndarray, ends: np.ndarray)
     blank = dict.fromkeys(SWIMMING_COLUMNS)
     if not recording.has_odometry:
         return [dict(blank) for _ in starts]
-    cycles = [cycle_swimming(recording, float(start), float(end), body)
+    drive_power = recording.drive_torque * recording.theta_dot  # [W]
+    cycles = [cycle_swimming(recording, float(start), float(end), body, drive_power)
               for start, end, body in zip(starts, ends, _bodies(recording, starts))]
     return [dict(blank) if cycle is None else asdict(cycle) for cycle in cycles]
 
