@@ -4,24 +4,32 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections import deque
 from typing import NamedTuple
 
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
 
 from fish_sim.dynamics import (QUASI_STATIC_FREQUENCY_RATIO, DynamicFin, DynamicParameters,
                                natural_frequency)
 from fish_sim.model import SMALL_DEFLECTION_LIMIT, FinParameters, fin_state, plate_force
+from fish_sim.physics.hull import HullParameters
+from fish_sim.physics.motion import check_joint_model
+from fish_sim.physics.swimmer import FreeSwimmer
 from fish_sim.ros_common import (COMMAND_TOPIC, DATA_QOS, DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC,
                                  WRENCH_TOPIC, ParameterSnapshots, StartupError,
                                  float_descriptor, run_node, set_result, string_descriptor)
+from fish_sim.swim_messages import fish_markers, odometry
 
 #: Model parameters: ROS name == FinParameters field -> (description, upper bound). All are > 0.
 MODEL_PARAMETERS = {
@@ -47,6 +55,34 @@ NAME_PARAMETERS = {
 
 #: The two fin-joint models (msg_docs/dynamics.md): eq. (8)'s static balance, or the joint ODE.
 JOINT_MODELS = ('quasi_static', 'dynamic')
+
+#: The body: held still (the paper's tethered fish) or free to swim (msg_docs/swimming.md).
+BODY_MODELS = ('tethered', 'free')
+
+#: Hull parameters (body_model free): ROS name == HullParameters field -> (description, upper
+#: bound). All are > 0; HullParameters checks D < L and M > m.
+HULL_PARAMETERS = {
+    'body_length': ('L: hull length, nose to peduncle joint [m], > 0, > body_diameter', 10.0),
+    'body_diameter': ('D: hull diameter [m], > 0, < body_length', 10.0),
+    'body_mass': ('M: mass of the whole fish, fin included [kg], > fin_mass', 1.0e4),
+    'body_drag_coefficient_surge': ('C_x: hull drag coefficient on the frontal area '
+                                    'pi*D^2/4 [-], > 0', 10.0),
+    'body_drag_coefficient_sway': ('C_y: hull drag coefficient on the plan area L*D [-], > 0',
+                                   10.0),
+}
+
+#: Frames of odom (REP-105), fixed for the node's life like the other names.
+ODOM_FRAME_PARAMETERS = {
+    'odom_frame_id': ('odom', 'world-fixed frame of odom and the markers [-], non-empty'),
+    'base_frame_id': ('base_link', 'body frame at the hull centroid, odom child_frame_id [-], '
+                      'non-empty'),
+}
+ODOM_TOPIC = 'odom'
+MARKERS_TOPIC = 'visualization_marker_array'
+#: [s] of the commands' time between two marker messages, and between two trail points.
+MARKER_PERIOD, TRAIL_PERIOD = 0.05, 0.1
+#: Trail points kept (TRAIL_PERIOD apart: the last 100 s).
+TRAIL_POINTS = 1000
 
 #: Dynamic-model parameters -> (description, default, upper bound); both >= 0.
 DYNAMIC_PARAMETERS = {
@@ -137,6 +173,16 @@ class SimNode(Node):
             choices=JOINT_MODELS))
         for name, (description, default, high) in DYNAMIC_PARAMETERS.items():
             self.declare_parameter(name, default, float_descriptor(description, 0.0, high))
+        self.declare_parameter('body_model', 'tethered', string_descriptor(
+            'body [-]: tethered (held still, the paper) or free (swims: odom, markers; '
+            'msg_docs/swimming.md); a switch to free starts at rest at the odom origin',
+            choices=BODY_MODELS))
+        hull_defaults = HullParameters()
+        for name, (description, high) in HULL_PARAMETERS.items():
+            self.declare_parameter(name, float(getattr(hull_defaults, name)),
+                                   float_descriptor(description, 0.0, high))
+        for name, (default, description) in ODOM_FRAME_PARAMETERS.items():
+            self.declare_parameter(name, default, string_descriptor(description, read_only=True))
         # Values from a params file or -p passed the descriptors only: check them like a set.
         reason = self._check_parameters({})
         if reason is not None:
@@ -147,6 +193,10 @@ class SimNode(Node):
 
         self._previous: Sample | None = None
         self._dynamic_fin = DynamicFin(self._dynamic)
+        self._swimmer = FreeSwimmer(self._hull)
+        self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_POINTS)
+        self._last_marker_ns: int | None = None
+        self._last_trail_ns: int | None = None
         self._validity = Validity()
         self._log_natural_frequency()
         self._last_command_time: Time | None = None
@@ -155,6 +205,9 @@ class SimNode(Node):
 
         self._joint_states = self.create_publisher(JointState, JOINT_STATES_TOPIC, DATA_QOS)
         self._wrench = self.create_publisher(WrenchStamped, WRENCH_TOPIC, DATA_QOS)
+        self._odom = self.create_publisher(Odometry, ODOM_TOPIC, DATA_QOS)
+        self._markers = self.create_publisher(MarkerArray, MARKERS_TOPIC, 10)
+        self.create_service(Trigger, '~/reset', self.on_reset)
         self.create_subscription(JointTrajectory, COMMAND_TOPIC, self.on_command, DATA_QOS)
         self._watchdog = self.create_timer(self._timeout / 4.0, self.on_watchdog)
         self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
@@ -174,6 +227,11 @@ class SimNode(Node):
         self._joint_model = self.get_parameter('joint_model').value
         self._dynamic = DynamicParameters(
             self._fin, **{name: self.get_parameter(name).value for name in DYNAMIC_PARAMETERS})
+        self._body_model = self.get_parameter('body_model').value
+        self._hull = HullParameters(
+            **{name: self.get_parameter(name).value for name in HULL_PARAMETERS}, fin=self._fin)
+        self._odom_frame = self.get_parameter('odom_frame_id').value
+        self._base_frame = self.get_parameter('base_frame_id').value
 
     def _check_parameters(self, changes: dict) -> str | None:
         """Why the current values updated with `changes` are unusable, or None.
@@ -182,17 +240,24 @@ class SimNode(Node):
         the cross-parameter rule that the two joints of joint_states have different names.
         """
         names = (*MODEL_PARAMETERS, *NAME_PARAMETERS, *DYNAMIC_PARAMETERS, 'command_timeout',
-                 'joint_model')
+                 'joint_model', 'body_model', *HULL_PARAMETERS, *ODOM_FRAME_PARAMETERS)
         values = {name: changes.get(name, self.get_parameter(name).value) for name in names}
         try:
             DynamicParameters.from_values(
                 **{name: values[name] for name in (*MODEL_PARAMETERS, *DYNAMIC_PARAMETERS)})
+            HullParameters.from_values(
+                **{name: values[name] for name in (*MODEL_PARAMETERS, *HULL_PARAMETERS)})
         except ValueError as error:
             return str(error)
-        if values['joint_model'] not in JOINT_MODELS:
-            return (f'joint_model must be one of {", ".join(JOINT_MODELS)}, '
-                    f'got {values["joint_model"]!r}')
-        for name in NAME_PARAMETERS:
+        for name, choices in (('joint_model', JOINT_MODELS), ('body_model', BODY_MODELS)):
+            if values[name] not in choices:
+                return f'{name} must be one of {", ".join(choices)}, got {values[name]!r}'
+        if values['body_model'] == 'free':
+            try:
+                check_joint_model(values['joint_model'])
+            except ValueError as error:
+                return str(error)
+        for name in (*NAME_PARAMETERS, *ODOM_FRAME_PARAMETERS):
             if not str(values[name]).strip():
                 return f'{name} must not be empty'
         if values['peduncle_joint'] == values['fin_joint']:
@@ -207,7 +272,7 @@ class SimNode(Node):
 
     def on_parameters_set(self, parameters: list[Parameter]) -> None:
         """Applies accepted values; the next command uses them."""
-        old_timeout, old_model = self._timeout, self._joint_model
+        old_timeout, old_model, old_body = self._timeout, self._joint_model, self._body_model
         self._read_parameters()
         if self._timeout != old_timeout:
             self.destroy_timer(self._watchdog)
@@ -215,8 +280,12 @@ class SimNode(Node):
         # The ODE keeps its state (phi, phi_dot) through a parameter change; a switch of model
         # restarts it from the quasi-static deflection at the next command.
         self._dynamic_fin.set_parameters(self._dynamic)
-        if self._joint_model != old_model:
+        # The body keeps its motion through a parameter change, like the joint ODE.
+        self._swimmer.set_parameters(self._hull)
+        if self._joint_model != old_model or self._body_model != old_body:
             self._previous = None
+        if self._body_model != old_body:
+            self._reset_body()
         self._snapshots.publish()
         changed = ', '.join(f'{p.name}={p.value}' for p in parameters)
         self._log_natural_frequency(f'parameters set: {changed}; ')
@@ -294,7 +363,11 @@ class SimNode(Node):
             if continuous and known_theta_dot is not None and previous.theta_dot is not None:
                 theta_ddot = (known_theta_dot - previous.theta_dot) / dt  # [rad/s^2]
         try:
-            if self._joint_model == 'dynamic':
+            if self._body_model == 'free':
+                state = self._free_state(command, theta_dot, theta_ddot,
+                                         previous if continuous else None, dt)
+                phi_dot, multiple_roots = state.phi_dot, state.multiple_roots
+            elif self._joint_model == 'dynamic':
                 state = self._dynamic_state(command, theta_dot, theta_ddot,
                                             previous if continuous else None, dt)
                 phi_dot, multiple_roots = state.phi_dot, False  # the ODE has one solution
@@ -329,8 +402,52 @@ class SimNode(Node):
                              command.theta, theta_dot, theta_ddot)
         return state
 
+    def _free_state(self, command: Command, theta_dot: float, theta_ddot: float,
+                    previous: Sample | None, dt: float):
+        """The free body (and its quasi-static fin) from the previous accepted sample to this
+        one. Without one (start, gap, model switch) the outputs are those of the body as it is;
+        a step that diverges raises ValueError and leaves the body where it was."""
+        swimmer = self._swimmer
+        if previous is None:
+            return swimmer.evaluate(command.theta, theta_dot, theta_ddot)
+        previous_theta_dot = previous.theta_dot if previous.theta_dot is not None else 0.0
+        return swimmer.step(dt, previous.theta, previous_theta_dot, previous.theta_ddot,
+                            command.theta, theta_dot, theta_ddot)
+
+    def _publish_body(self, command: Command, state) -> None:
+        """odom every command; markers and the trail every MARKER_PERIOD / TRAIL_PERIOD of the
+        commands' time (so RViz is not flooded at 1 kHz, and a replay draws the same)."""
+        body = state.state
+        self._odom.publish(odometry(command.stamp, body, self._odom_frame, self._base_frame))
+        if self._last_trail_ns is None or command.time_ns - self._last_trail_ns >= \
+                TRAIL_PERIOD * 1e9 or command.time_ns < self._last_trail_ns:
+            self._trail.append((body.x, body.y))
+            self._last_trail_ns = command.time_ns
+        if self._last_marker_ns is None or command.time_ns - self._last_marker_ns >= \
+                MARKER_PERIOD * 1e9 or command.time_ns < self._last_marker_ns:
+            self._markers.publish(fish_markers(command.stamp, body, command.theta, state.phi,
+                                               self._hull, list(self._trail), self._odom_frame))
+            self._last_marker_ns = command.time_ns
+
+    def _reset_body(self) -> None:
+        """At rest at the odom origin, heading 0, and no trail."""
+        self._swimmer.reset()
+        self._trail.clear()
+        self._last_marker_ns = self._last_trail_ns = None
+        self._previous = None
+
+    def on_reset(self, request: Trigger.Request, response: Trigger.Response):
+        self._reset_body()
+        response.success = True
+        response.message = ('the fish is at rest at the origin of ' + self._odom_frame
+                            + ('' if self._body_model == 'free'
+                               else ' (body_model tethered: it does not move)'))
+        self.get_logger().info('reset: ' + response.message)
+        return response
+
     def _publish(self, command: Command, theta_dot: float, state, phi_dot: float) -> None:
-        """`state` is a FinState (quasi_static) or a DynamicState (dynamic): same fields."""
+        """`state` is a FinState (quasi_static), a DynamicState (dynamic) or a SwimSample
+        (free): the same fields."""
         joints = JointState()
         joints.header.stamp = command.stamp
         joints.name = [self._peduncle_joint, self._fin_joint]
@@ -347,6 +464,8 @@ class SimNode(Node):
         wrench.wrench.torque.z = self._fin.lever_arm * state.resistance
         self._joint_states.publish(joints)
         self._wrench.publish(wrench)
+        if self._body_model == 'free':
+            self._publish_body(command, state)
 
     def on_diagnostics_timer(self) -> None:
         """/diagnostics: the model's validity over the last period (msg_docs/dynamics.md)."""
