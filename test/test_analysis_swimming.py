@@ -215,6 +215,44 @@ def test_straight_fish_sway_and_strouhal_number(tmp_path):
         load_recording(plain)
 
 
+def test_tail_tip_of_a_yawing_fish_is_turned_into_odom(tmp_path):
+    """base_link runs straight at U along heading 1.0 rad while the body yaws by
+    d = 0.1*sin(2*pi*t + 1): the tail tip's lateral excursion, computed here on a fine grid with
+    the rotation matrix written out, is the hull's yaw carrying the peduncle joint at -L/2 plus
+    the tail's swing; the mean surge is U*J0(0.1) (u = U*cos(d), v = -U*sin(d))."""
+    samples = sine_samples(cycles=3.5, start=0.3)
+    samples = dataclasses.replace(samples, phi=0.3 * samples.theta)
+    heading, yaw, a = 1.0, 0.1, math.pi / 9
+
+    def deviation(t):
+        return yaw * np.sin(2.0 * math.pi * t + 1.0)
+
+    t = samples.t
+    position = np.exp(1j * heading) * U * t
+    swim = Swim(x=position.real, y=position.imag, psi=heading + deviation(t),
+                u=U * np.cos(deviation(t)), v=-U * np.sin(deviation(t)),
+                w=yaw * 2.0 * math.pi * np.cos(2.0 * math.pi * t + 1.0))
+    rows = analyze_recording(load_recording(
+        write_swim_bag(tmp_path / 'yawing', samples, swim, BODY))).cycles
+    fine = np.linspace(1.0, 2.0, 200_001)  # one cycle (its theta starts at an upward crossing)
+    theta = a * np.sin(2.0 * math.pi * fine)
+    alpha = 1.3 * theta
+    tip_x = -0.125 - 0.1 * np.cos(theta) - 0.06 * np.cos(alpha)  # in base_link [m]
+    tip_y = -0.1 * np.sin(theta) - 0.06 * np.sin(alpha)
+    psi = heading + deviation(fine)
+    odom_y = np.sin(psi) * tip_x + np.cos(psi) * tip_y  # the tip relative to base_link, in odom
+    odom_x = np.cos(psi) * tip_x - np.sin(psi) * tip_y
+    lateral = -math.sin(heading) * odom_x + math.cos(heading) * odom_y  # left of the track
+    excursion = float(lateral.max() - lateral.min())
+    surge = U * bessel_j0(yaw)
+    for row in rows:
+        assert row['yaw_amplitude_rad'] == pytest.approx(yaw, rel=2e-4)
+        assert row['sway_amplitude_m'] == pytest.approx(0.0, abs=1e-12)
+        assert row['mean_surge_m_per_s'] == pytest.approx(surge, rel=1e-4)
+        assert row['tail_excursion_m'] == pytest.approx(excursion, rel=2e-4)
+        assert row['strouhal_number'] == pytest.approx(excursion / surge, rel=3e-4)
+
+
 def test_odom_of_part_of_the_run_and_a_body_change(tmp_path):
     """Odom from t = 2.9 s on (body_model switched to free), one odom stamp that no sample has,
     body_mass changed at 4.4 s: the early cycles are blank, the cycle of the change is a
