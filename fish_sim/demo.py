@@ -23,6 +23,29 @@ FIG6_SIM = {name: float(value) for name, value in asdict(FinParameters()).items(
 REFERENCE = {'mean_thrust_N': 4.224e-3, 'max_resistance_N': 0.19477, 'mean_power_W': 23.58e-3,
              'max_abs_phi_rad': 0.05882}
 
+#: The free-swimming references (msg_docs/swimming.md: Table-1 fin, default hull, from rest,
+#: quasi-static fin, A = pi/9, k = 0.1): (f [Hz], theta0 [rad], duration [s]) -> the means
+#: over the last 3 cycles of the run.
+FREE_REFERENCE = {
+    (1.0, 0.0, 60.0): {'mean_surge_m_per_s': 0.06437, 'mean_yaw_rate_rad_per_s': 0.0,
+                       'yaw_amplitude_rad': 0.09894, 'mean_thrust_N': 5.930e-3,
+                       'mean_drive_power_W': 6.255e-3},
+    (1.0, 0.1, 60.0): {'mean_surge_m_per_s': 0.06394, 'mean_yaw_rate_rad_per_s': -0.01458,
+                       'yaw_amplitude_rad': 0.09897, 'mean_thrust_N': 5.987e-3,
+                       'mean_drive_power_W': 6.285e-3},
+    (2.0, 0.0, 40.0): {'mean_surge_m_per_s': 0.16904, 'mean_yaw_rate_rad_per_s': 0.0,
+                       'yaw_amplitude_rad': 0.09879, 'mean_thrust_N': 32.81e-3,
+                       'mean_drive_power_W': 51.79e-3},
+}
+#: What the free-swimming table shows: label, per-cycle column, scale, unit.
+FREE_ROWS = (('mean surge u', 'mean_surge_m_per_s', 1.0, 'm/s'),
+             ('mean yaw rate', 'mean_yaw_rate_rad_per_s', 1.0, 'rad/s'),
+             ('yaw amplitude', 'yaw_amplitude_rad', 1.0, 'rad'),
+             ('mean thrust', 'mean_thrust_N', 1e3, 'mN'),
+             ('mean drive power', 'mean_drive_power_W', 1e3, 'mW'))
+#: Cycles the free-swimming table averages: the last ones of the run.
+FREE_CYCLES = 3
+
 
 def default_run_dir() -> Path:
     return Path('runs') / datetime.now().strftime('demo_%Y_%m_%d-%H_%M_%S')
@@ -41,6 +64,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--joint-model', choices=('quasi_static', 'dynamic'),
                         default='quasi_static',
                         help="sim_node's fin-joint model (default: %(default)s)")
+    parser.add_argument('--neutral-angle', type=float, default=0.0,
+                        help='theta0 [rad]; > 0 turns a free fish to the right')
+    parser.add_argument('--body-model', choices=('tethered', 'free'), default='tethered',
+                        help="sim_node's body: held still (the paper) or free to swim")
+    parser.add_argument('--duration', type=float, default=None, metavar='SECONDS',
+                        help='simulated time of a free-swimming run (default: 60 s; tethered '
+                             'runs use --cycles)')
     parser.add_argument('--rate', type=float, default=200.0, help='command rate [Hz]')
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap',
                         help='storage format of the run\'s bag')
@@ -73,11 +103,24 @@ def _validate(args: argparse.Namespace) -> None:
               ('--amplitude', args.amplitude, 0.0 <= args.amplitude <= math.pi / 2,
                '0 ... pi/2 rad'),
               ('--frequency', args.frequency, 0.0 < args.frequency <= 20.0, '> 0 ... 20 Hz'),
+              ('--neutral-angle', args.neutral_angle,
+               -math.pi / 4 <= args.neutral_angle <= math.pi / 4, '-pi/4 ... pi/4 rad'),
+              ('--duration', _duration(args), 0.0 < _duration(args) <= 3600.0,
+               '> 0 ... 3600 s'),
               ('--joint-stiffness', args.joint_stiffness,
                0.0 < args.joint_stiffness < math.inf, '> 0 N*m/rad, finite'))
     for option, value, valid, bounds in checks:
         if not valid:  # NaN fails every comparison
             raise FishSimError(f'{option} must be within {bounds}, got {value:g}')
+
+
+def _duration(args: argparse.Namespace) -> float:
+    """Simulated seconds of drive: --duration (free, default 60 s) or --cycles + 1 periods."""
+    if args.body_model == 'free':
+        return 60.0 if args.duration is None else args.duration
+    # Eq. (1) starts at phase 0 on the first sample, where no earlier sample shows theta rising
+    # through its midline: one more cycle puts `cycles` complete ones on record.
+    return (args.cycles + 1) / args.frequency
 
 
 def _remove_if_empty(run_dir: Path) -> None:
@@ -92,15 +135,16 @@ def _run(args: argparse.Namespace, run_dir: Path) -> int:
     from fish_sim.bag.writer import BagWriter
 
     controller = dict(FIG6_CONTROLLER, amplitude=args.amplitude, frequency=args.frequency,
-                      rate=args.rate)
+                      neutral_angle=args.neutral_angle, rate=args.rate)
     sim = dict(FIG6_SIM, joint_stiffness=args.joint_stiffness)
     if args.joint_model != 'quasi_static':  # the reference values are quasi-static
         sim['joint_model'] = args.joint_model
+    if args.body_model != 'tethered':
+        sim['body_model'] = args.body_model
     domain, lock = claim_domain()
     bag_path = run_dir / 'bag'
-    # Eq. (1) starts at phase 0 on the first sample, where no earlier sample shows theta rising
-    # through its midline: one more cycle and two periods put `cycles` complete ones on record.
-    seconds = (args.cycles + 1) / args.frequency + 2.0 / args.rate
+    # Two periods more: the last cycle's closing crossing needs a sample after it.
+    seconds = _duration(args) + 2.0 / args.rate
     # Composed nodes log to this terminal: warnings only, the table is the output.
     with lock, LockstepSession(controller, sim, composed=args.composed, domain_id=domain,
                                log_dir=run_dir,
@@ -123,8 +167,51 @@ def _run(args: argparse.Namespace, run_dir: Path) -> int:
              'real_time_factor': steps / args.rate / wall, 'periods': steps,
              'hosting': 'composed' if args.composed else 'processes'}
     (run_dir / 'run.json').write_text(json.dumps(speed, indent=2) + '\n')
-    _print_table(summary, speed, run_dir, reference=_is_fig6(controller, sim))
+    if args.body_model == 'free':
+        _print_free_table(analysis.cycles, _duration(args), speed, run_dir,
+                          _free_reference(args, sim))
+    else:
+        _print_table(summary, speed, run_dir, reference=_is_fig6(controller, sim))
     return 0
+
+
+def _free_reference(args: argparse.Namespace, sim: dict) -> dict | None:
+    """The reference row of this free-swimming drive, if it has one."""
+    fin = {name: value for name, value in sim.items() if name != 'body_model'}
+    if args.amplitude != FIG6_CONTROLLER['amplitude'] or fin != FIG6_SIM:
+        return None
+    return FREE_REFERENCE.get((args.frequency, args.neutral_angle, _duration(args)))
+
+
+def last_cycles_means(cycles: list[dict], duration: float, count: int = FREE_CYCLES) -> dict:
+    """Period-weighted means of the FREE_ROWS columns over the last `count` complete cycles
+    that end by `duration` [s] of drive (the run's extra periods are not part of it)."""
+    chosen = [row for row in cycles if row['t_end_s'] <= duration + 1e-6
+              and row['mean_surge_m_per_s'] is not None][-count:]
+    if len(chosen) < count:
+        raise FishSimError(f'only {len(chosen)} complete cycles in {duration:g} s: run longer')
+    periods = [row['period_s'] for row in chosen]
+    return {key: sum(p * row[key] for p, row in zip(periods, chosen)) / sum(periods)
+            for _, key, _, _ in FREE_ROWS}
+
+
+def _print_free_table(cycles: list[dict], duration: float, speed: dict, run_dir: Path,
+                      reference: dict | None) -> None:
+    means = last_cycles_means(cycles, duration)
+    print(f'free swimming, means over the last {FREE_CYCLES} cycles of {duration:g} s:')
+    reference_header = f'{"reference":>12}' if reference else ''
+    print(f'{"quantity":<18}{"value":>12}  {"unit":<6}{reference_header}')
+    for label, key, scale, unit in FREE_ROWS:
+        line = f'{label:<18}{means[key] * scale:>12.5g}  {unit:<6}'
+        if reference:
+            line += f'{reference[key] * scale:>12.5g}'
+        print(line)
+    if reference:
+        print('reference: msg_docs/swimming.md (adaptive 8th-order integration of the same model)')
+    print(f'{speed["periods"]} periods, {speed["simulated_s"]:.2f} s simulated in '
+          f'{speed["wall_s"]:.2f} s wall ({speed["real_time_factor"]:.1f}x real time, '
+          f'{speed["hosting"]})')
+    print(f'bag, cycles.csv, summary.json, path.png and figures: {run_dir}')
 
 
 def _is_fig6(controller: dict, sim: dict) -> bool:

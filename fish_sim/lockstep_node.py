@@ -27,6 +27,9 @@ RECORDED_TOPICS = {
     # Each node's whole set, published again on every set (announce_parameters): the bag then
     # holds every parameter, not only those the run changed.
     NODE_PARAMETERS_TOPIC: 'rcl_interfaces/msg/ParameterEvent',
+    # body_model free: the body's odometry and the markers drawing it.
+    'odom': 'nav_msgs/msg/Odometry',
+    'visualization_marker_array': 'visualization_msgs/msg/MarkerArray',
 }
 
 _STAMPED = {COMMAND_TOPIC, JOINT_STATES_TOPIC, WRENCH_TOPIC}

@@ -462,10 +462,10 @@ class SimNode(Node):
         force = wrench.wrench.force
         force.x, force.y = plate_force(state.normal_force, state.alpha)
         wrench.wrench.torque.z = self._fin.lever_arm * state.resistance
+        if self._body_model == 'free':  # first: a lockstep driver waits for the wrench only
+            self._publish_body(command, state)
         self._joint_states.publish(joints)
         self._wrench.publish(wrench)
-        if self._body_model == 'free':
-            self._publish_body(command, state)
 
     def on_diagnostics_timer(self) -> None:
         """/diagnostics: the model's validity over the last period (msg_docs/dynamics.md)."""
