@@ -1,0 +1,134 @@
+"""The free-swimming fish through the real nodes: the reference rows on lockstep sim time,
+odometry conventions, the turning sign, reset, runtime switches, bags, bad hull parameters."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from nav_msgs.msg import Odometry
+from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
+
+from fish_sim.analysis import analyze_recording, load_recording
+from fish_sim.demo import FREE_REFERENCE, FREE_ROWS, last_cycles_means
+from fish_sim.physics.hull import HULL_FIELDS
+from fish_sim.sim_node import HULL_PARAMETERS
+from helpers import fishsim
+from test_bag_record import read_bag
+
+#: Relative agreement asked of the nodes with the reference rows; absolute for yaw rates ~0.
+REL, YAW_RATE_BAND = 1e-2, 2e-4
+
+
+def _demo(tmp_path, *args: str) -> tuple[dict, object]:
+    out = tmp_path / 'run'
+    result = fishsim('demo', '--body-model', 'free', '-o', str(out), *args, timeout=600)
+    assert result.returncode == 0, result.stderr
+    recording = load_recording(out / 'bag')
+    return result.stdout, recording
+
+
+def _check_reference(recording, key: tuple[float, float, float]) -> None:
+    means = last_cycles_means(analyze_recording(recording).cycles, key[2])
+    reference = FREE_REFERENCE[key]
+    for _, name, _, _ in FREE_ROWS:
+        if name == 'mean_yaw_rate_rad_per_s' and reference[name] == 0.0:
+            assert abs(means[name]) < YAW_RATE_BAND, name
+        else:
+            assert means[name] == pytest.approx(reference[name], rel=REL), name
+
+
+def test_fig6_drive_swims_the_reference_row_through_the_installed_nodes(tmp_path):
+    """A = pi/9, f = 1 Hz, k = 0.1, 60 s from rest, nodes as subprocesses (ros2 run's)."""
+    stdout, recording = _demo(tmp_path)
+    _check_reference(recording, (1.0, 0.0, 60.0))
+    assert 'reference' in stdout and 'mean surge u' in stdout
+    # REP-105: the pose is the integral of the body-frame twist rotated into odom.
+    messages = read_bag(tmp_path / 'run' / 'bag')['/odom']
+    frames = {(m.header.frame_id, m.child_frame_id) for _, m in messages}
+    assert frames == {('odom', 'base_link')}
+    t = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for _, m in messages])
+    u, v, w = (np.array([getattr(getattr(m.twist.twist, part), axis) for _, m in messages])
+               for part, axis in (('linear', 'x'), ('linear', 'y'), ('angular', 'z')))
+    q = [m.pose.pose.orientation for _, m in messages]
+    psi = np.unwrap([2.0 * math.atan2(o.z, o.w) for o in q])
+    x = np.array([m.pose.pose.position.x for _, m in messages])
+    y = np.array([m.pose.pose.position.y for _, m in messages])
+    dt = np.diff(t)
+    x_dot = u * np.cos(psi) - v * np.sin(psi)
+    y_dot = u * np.sin(psi) + v * np.cos(psi)
+    trapezoid = [np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * dt)])
+                 for rate in (x_dot, y_dot, w)]
+    for integral, pose in zip(trapezoid, (x - x[0], y - y[0], psi - psi[0])):
+        assert np.max(np.abs(integral - pose)) < 2e-3 * max(1.0, np.max(np.abs(pose)))
+    assert x[-1] > 3.0  # 60 s at ~0.06 m/s, forward along +x
+
+
+def test_positive_neutral_angle_turns_right_and_2hz_swims_faster(tmp_path):
+    """theta0 = +0.1 rad: the reference row, with a negative (right) yaw rate; 2 Hz: its row."""
+    _, turning = _demo(tmp_path / 'turn', '--neutral-angle', '0.1', '--composed')
+    _check_reference(turning, (1.0, 0.1, 60.0))
+    _, fast = _demo(tmp_path / 'fast', '--frequency', '2.0', '--duration', '40', '--composed')
+    _check_reference(fast, (2.0, 0.0, 40.0))
+
+
+def _call_reset(ros) -> Trigger.Response:
+    client = ros.node.create_client(Trigger, '/sim_node/reset')
+    ros.spin_until(client.service_is_ready, what='the reset service')
+    future = client.call_async(Trigger.Request())
+    ros.spin_until(future.done, what='the reset answer')
+    return future.result()
+
+
+def test_reset_switches_and_markers_on_wall_time(ros):
+    """free swims away; ~/reset puts it back at rest at the origin; tethered publishes no odom
+    and free again starts from the origin; the markers draw four parts in odom."""
+    odom = ros.collect(Odometry, 'odom')
+    markers = ros.collect(MarkerArray, 'visualization_marker_array')
+    ros.start('sim_node', '-p', 'body_model:=free')
+    ros.start('controller_node', '-p', 'frequency:=2.0')
+    ros.spin_until(lambda: odom and odom[-1].pose.pose.position.x > 0.01, timeout=30.0,
+                   what='the fish swimming off')
+    answer = _call_reset(ros)
+    assert answer.success and 'origin' in answer.message
+    count = len(odom)
+    ros.spin_until(lambda: len(odom) > count + 5, what='odom after the reset')
+    after = odom[count + 1]
+    assert abs(after.pose.pose.position.x) < 2e-3 and abs(after.twist.twist.linear.x) < 0.01
+
+    assert ros.set_parameters('/sim_node', {'body_model': 'tethered'})[0].successful
+    ros.spin_for(0.5)
+    count = len(odom)
+    ros.spin_for(0.5)
+    assert len(odom) == count  # a tethered fish has no odometry
+    assert ros.set_parameters('/sim_node', {'body_model': 'free'})[0].successful
+    ros.spin_until(lambda: len(odom) > count + 5, what='odom after tethered -> free')
+    assert abs(odom[count].pose.pose.position.x) < 2e-3
+
+    ros.spin_until(lambda: markers, what='markers')
+    parts = markers[-1].markers
+    assert len(parts) == 4 and {m.header.frame_id for m in parts} == {'odom'}
+    hull, peduncle, fin, trail = parts
+    assert hull.scale.x == pytest.approx(0.25) and hull.scale.y == pytest.approx(0.08)
+    joint, fin_joint = peduncle.points
+    assert math.hypot(fin_joint.x - joint.x, fin_joint.y - joint.y) == pytest.approx(0.1)
+    assert fin.scale.x == pytest.approx(0.06) and fin.scale.z == pytest.approx(0.05)
+    assert len(trail.points) >= 2
+
+
+def test_bad_hull_parameters_are_refused_with_a_reason(ros):
+    ros.start('sim_node')
+    for values, word in (({'body_mass': 0.01}, 'fin_mass'),
+                         ({'body_diameter': 0.3}, 'body_length'),
+                         ({'body_drag_coefficient_sway': math.nan}, 'body_drag_coefficient_sway'),
+                         ({'body_model': 'floating'}, 'body_model')):
+        [result] = ros.set_parameters('/sim_node', values)
+        assert not result.successful and word in result.reason, (values, result.reason)
+    held = ros.get_parameters('/sim_node', ['body_mass', 'body_model'])
+    assert held == {'body_mass': 0.84, 'body_model': 'tethered'}
+    # The free body takes the quasi-static fin only (msg_docs/swimming.md): said, not ignored.
+    assert ros.set_parameters('/sim_node', {'body_model': 'free'})[0].successful
+    [result] = ros.set_parameters('/sim_node', {'joint_model': 'dynamic'})
+    assert not result.successful and 'dynamic' in result.reason
+    assert tuple(HULL_PARAMETERS) == HULL_FIELDS  # the node's names are the model's
