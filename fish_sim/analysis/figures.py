@@ -119,11 +119,16 @@ def _path_figure(analysis: Analysis, recording: Recording, path: Path, pyplot) -
     marks = np.array([*(row['t_start_s'] for row in analysis.cycles),
                       analysis.cycles[-1]['t_end_s']])
     marks = marks[(marks >= t[0]) & (marks <= t[-1])]
+    mark_x, mark_y = np.interp(marks, t, x), np.interp(marks, t, y)
+    # Arrows of 8 % of the plot, shorter if the cycles lie closer: they must not hide the path.
     extent = max(float(np.ptp(x)), float(np.ptp(y)), 1e-3)  # [m]
+    spacing = np.hypot(np.diff(mark_x), np.diff(mark_y))
+    length = min(0.08 * extent, 0.8 * float(np.median(spacing))) if spacing.size else 0.08 * extent
+    length = max(length, 0.01 * extent)
     heading = np.interp(marks, t, psi)
-    axis.quiver(np.interp(marks, t, x), np.interp(marks, t, y), np.cos(heading),
-                np.sin(heading), angles='xy', scale_units='xy', scale=1.0 / (0.08 * extent),
-                width=0.005, color='0.25', zorder=3, label='heading at each cycle start')
+    axis.quiver(mark_x, mark_y, np.cos(heading), np.sin(heading), angles='xy', scale_units='xy',
+                scale=1.0 / length, width=0.004, color='0.25', zorder=3,
+                label='heading at each cycle start')
     axis.plot(x[0], y[0], 'o', color='tab:green', markersize=8, label=f'start (t = {t[0]:.2f} s)')
     axis.plot(x[-1], y[-1], 's', color='tab:red', markersize=8, label=f'end (t = {t[-1]:.2f} s)')
     axis.set_aspect('equal', adjustable='datalim')
@@ -146,12 +151,13 @@ def _speed_figure(analysis: Analysis, recording: Recording, path: Path, pyplot) 
     axis.plot(recording.t, np.hypot(recording.u, recording.v), color='tab:orange',
               linewidth=0.8, label=r'path speed $\sqrt{u^2 + v^2}$')
     rows = [row for row in analysis.cycles if row['mean_surge_m_per_s'] is not None]
-    for name, color, label in (('mean_surge_m_per_s', 'navy', 'cycle mean of $u$'),
-                               ('speed_over_ground_m_per_s', 'darkred',
-                                'speed over ground (distance made good / period)')):
+    for name, color, width, label in (
+            ('speed_over_ground_m_per_s', 'darkred', 3.0,
+             'speed over ground (distance made good / period)'),
+            ('mean_surge_m_per_s', 'navy', 1.2, 'cycle mean of $u$')):
         axis.hlines([row[name] for row in rows], [row['t_start_s'] for row in rows],
-                    [row['t_end_s'] for row in rows], colors=color, linewidth=2.0,
-                    label=label if rows else None)
+                    [row['t_end_s'] for row in rows], colors=color, linewidth=width,
+                    label=label if rows else None, zorder=3)
     axis.set_xlabel('time t [s]')
     axis.set_ylabel('speed [m/s]')
     axis.grid(True, alpha=0.3)
