@@ -19,7 +19,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 REPO = Path(__file__).resolve().parents[1]
 #: What setup.py reads: the package sources, its markers and its installed data.
 PACKAGE_ENTRIES = ['setup.py', 'setup.cfg', 'package.xml', 'resource', 'fish_sim',
-                   'fish_controller', 'config', 'launch', 'msg_docs']
+                   'fish_controller', 'config', 'launch', 'msg_docs', 'urdf']
 EXECUTABLES = ['sim_node', 'controller_node', 'fishsim']
 
 
@@ -59,20 +59,25 @@ def sourced_environment(install: Path) -> dict[str, str]:
 def load_launch_description(launch_file: Path) -> list[dict]:
     """Run generate_launch_description() with launch/launch_ros stand-ins (not installable
     here) that record what each action was given: a launch argument as a dict with its
-    'argument' name, a LaunchConfiguration as ('LaunchConfiguration', name)."""
+    'argument' name, a LaunchConfiguration as ('LaunchConfiguration', name), an IfCondition as
+    ('IfCondition', its condition)."""
     launch = types.ModuleType('launch')
     launch.LaunchDescription = lambda actions: actions
     launch_actions = types.ModuleType('launch.actions')
     launch_actions.DeclareLaunchArgument = lambda name, **kwargs: dict(kwargs, argument=name)
     substitutions = types.ModuleType('launch.substitutions')
     substitutions.LaunchConfiguration = lambda name, **kwargs: ('LaunchConfiguration', name)
+    conditions = types.ModuleType('launch.conditions')
+    conditions.IfCondition = lambda condition: ('IfCondition', condition)
     launch.actions, launch.substitutions = launch_actions, substitutions
+    launch.conditions = conditions
     launch_ros = types.ModuleType('launch_ros')
     actions = types.ModuleType('launch_ros.actions')
     actions.Node = lambda **kwargs: kwargs
     launch_ros.actions = actions
     stand_ins = {'launch': launch, 'launch.actions': launch_actions,
-                 'launch.substitutions': substitutions, 'launch_ros': launch_ros,
+                 'launch.substitutions': substitutions, 'launch.conditions': conditions,
+                 'launch_ros': launch_ros,
                  'launch_ros.actions': actions}
     saved = {name: sys.modules.get(name) for name in stand_ins}
     sys.modules.update(stand_ins)
@@ -106,6 +111,8 @@ def test_colcon_build_installs_runnable_nodes(ros, tmp_path, monkeypatch):
     assert (share / 'config' / 'fish.yaml').read_text() == (REPO / 'config/fish.yaml').read_text()
     assert (share / 'launch' / 'fish.launch.py').read_text() == (
         REPO / 'launch/fish.launch.py').read_text()
+    urdf = share / 'urdf' / 'fish.urdf'
+    assert urdf.read_text() == (REPO / 'urdf/fish.urdf').read_text()
 
     # The installed copy is what runs, not the editable one in the venv (cwd: `-c` puts it
     # first on sys.path).
@@ -116,15 +123,27 @@ def test_colcon_build_installs_runnable_nodes(ros, tmp_path, monkeypatch):
     assert Path(where.stdout.strip()).is_relative_to(install), where.stdout + where.stderr
 
     # The installed launch file starts both nodes with the installed config (by default), in
-    # the namespace and on the clock its arguments say.
+    # the namespace and on the clock its arguments say, and (by default) robot_state_publisher
+    # with the installed URDF in the same namespace, on the same clock.
     actions = load_launch_description(share / 'launch' / 'fish.launch.py')
     arguments = {a['argument']: a for a in actions if 'argument' in a}
-    nodes = [a for a in actions if 'executable' in a]
+    nodes = [a for a in actions if a.get('package') == 'fish_sim']
     config = share / 'config' / 'fish.yaml'
-    assert set(arguments) == {'namespace', 'use_sim_time', 'params_file'}
+    assert set(arguments) == {'namespace', 'use_sim_time', 'params_file', 'robot_state_publisher'}
     assert Path(arguments['params_file']['default_value']) == config
     assert arguments['namespace']['default_value'] == ''
     assert arguments['use_sim_time']['default_value'] == 'false'
+    assert arguments['robot_state_publisher']['default_value'] == 'true'
+    assert arguments['robot_state_publisher']['choices'] == ['true', 'false']
+    (state_publisher,) = [a for a in actions if a.get('package') == 'robot_state_publisher']
+    assert state_publisher['executable'] == 'robot_state_publisher'
+    assert state_publisher['namespace'] == ('LaunchConfiguration', 'namespace')
+    assert state_publisher['parameters'] == [
+        {'robot_description': urdf.read_text(),
+         'use_sim_time': ('LaunchConfiguration', 'use_sim_time')}]
+    assert state_publisher['condition'] == (
+        'IfCondition', ('LaunchConfiguration', 'robot_state_publisher'))
+    assert len(actions) == len(arguments) + len(nodes) + 1
     node_names = {key.rsplit('/', 1)[-1] for key in yaml.safe_load(config.read_text())}
     assert {node['name'] for node in nodes} == node_names == {'controller_node', 'sim_node'}
     for node in nodes:
@@ -133,6 +152,7 @@ def test_colcon_build_installs_runnable_nodes(ros, tmp_path, monkeypatch):
         assert node['namespace'] == ('LaunchConfiguration', 'namespace')
         assert node['parameters'] == [('LaunchConfiguration', 'params_file'),
                                       {'use_sim_time': ('LaunchConfiguration', 'use_sim_time')}]
+        assert 'condition' not in node  # the fish nodes always start
 
     sim = ros.start_command(
         [str(prefix / 'lib' / 'fish_sim' / 'sim_node'), '--ros-args', '--params-file',

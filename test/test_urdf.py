@@ -13,20 +13,21 @@ import setuptools
 from fish_controller.controller_node import KNOBS
 from fish_sim.model import (SMALL_DEFLECTION_LIMIT, FinParameters, fin_response,
                             peduncle_kinematics)
-from fish_sim.sim_node import MODEL_PARAMETERS, NAME_PARAMETERS
+from fish_sim.physics import HullParameters
+from fish_sim.sim_node import (HULL_PARAMETERS, MODEL_PARAMETERS, NAME_PARAMETERS,
+                               ODOM_FRAME_PARAMETERS)
 from fish_sim.sweep import DEFAULT_GRID
 
 REPO = Path(__file__).resolve().parents[1]
 URDF = REPO / 'urdf' / 'fish.urdf'
 FIN = FinParameters()  # sim_node's defaults of MODEL_PARAMETERS
-#: [m] body_length and body_diameter, the free-swimming hull's defaults (L, D). sim_node does
-#: not declare them yet; once it does, take them from fish_sim.sim_node instead.
-BODY_LENGTH = 0.25
-BODY_DIAMETER = 0.08
-LINKS = {'base_link', 'peduncle_mount', 'peduncle_link', 'caudal_fin_link'}
+HULL = HullParameters()  # sim_node's defaults of HULL_PARAMETERS
+BODY_LENGTH, BODY_DIAMETER = HULL.body_length, HULL.body_diameter  # L, D [m]
 PEDUNCLE_JOINT = NAME_PARAMETERS['peduncle_joint'][0]
 FIN_JOINT = NAME_PARAMETERS['fin_joint'][0]
 MOUNT = NAME_PARAMETERS['frame_id'][0]
+BASE = ODOM_FRAME_PARAMETERS['base_frame_id'][0]
+LINKS = {BASE, MOUNT, 'peduncle_link', 'caudal_fin_link'}
 
 
 def numbers(text: str) -> np.ndarray:
@@ -83,7 +84,7 @@ def link_in_base(robot: ET.Element, link: str, positions: dict[str, float]) -> n
     """base_link -> link, walking the tree up from the link through each parent joint."""
     by_child = {joint.find('child').get('link'): joint for joint in robot.findall('joint')}
     transform = np.eye(4)
-    while link != 'base_link':
+    while link != BASE:
         joint = by_child[link]
         transform = joint_transform(joint, positions.get(joint.get('name'), 0.0)) @ transform
         link = joint.find('parent').get('link')
@@ -122,21 +123,25 @@ def test_frames_form_the_chain_of_the_docs(robot):
     assert {link.get('name') for link in robot.findall('link')} == LINKS
     chain = {name: (joint.get('type'), joint.find('parent').get('link'),
                     joint.find('child').get('link')) for name, joint in joints(robot).items()}
-    assert chain == {'peduncle_mount_joint': ('fixed', 'base_link', MOUNT),
+    assert chain == {'peduncle_mount_joint': ('fixed', BASE, MOUNT),
                      PEDUNCLE_JOINT: ('revolute', MOUNT, 'peduncle_link'),
                      FIN_JOINT: ('revolute', 'peduncle_link', 'caudal_fin_link')}
 
 
 def test_names_are_sim_nodes_defaults():
-    """The JointState names and the wrench's frame that sim_node uses by default."""
-    assert (PEDUNCLE_JOINT, FIN_JOINT, MOUNT) == (
-        'peduncle_joint', 'caudal_fin_joint', 'peduncle_mount')
+    """The JointState names, the wrench's frame and odom's child frame that sim_node uses by
+    default: the URDF's joints, its fixed frame and its root."""
+    assert (PEDUNCLE_JOINT, FIN_JOINT, MOUNT, BASE) == (
+        'peduncle_joint', 'caudal_fin_joint', 'peduncle_mount', 'base_link')
+    for name in ('body_length', 'body_diameter'):
+        assert name in HULL_PARAMETERS
 
 
 def test_joints_turn_about_z_at_the_model_offsets(robot):
     """Revolute about +z; the mount at x = -L/2, the fin joint l behind the peduncle joint."""
     by_name = joints(robot)
-    expected = {'peduncle_mount_joint': (-BODY_LENGTH / 2.0, 0.0, 0.0),
+    assert HULL.joint_position == -BODY_LENGTH / 2.0  # x_j, the model's peduncle joint
+    expected = {'peduncle_mount_joint': (HULL.joint_position, 0.0, 0.0),
                 PEDUNCLE_JOINT: (0.0, 0.0, 0.0),
                 FIN_JOINT: (-FIN.peduncle_length, 0.0, 0.0)}
     for name, xyz in expected.items():
@@ -151,7 +156,7 @@ def test_joints_turn_about_z_at_the_model_offsets(robot):
 
 def test_visuals_have_the_model_sizes(robot):
     """Hull L x D x D about the centroid; peduncle l behind its joint; fin plate b x h."""
-    low, high = link_bounds(robot, 'base_link')
+    low, high = link_bounds(robot, BASE)
     np.testing.assert_allclose(low, [-BODY_LENGTH / 2, -BODY_DIAMETER / 2, -BODY_DIAMETER / 2],
                                atol=1e-12)
     np.testing.assert_allclose(high, [BODY_LENGTH / 2, BODY_DIAMETER / 2, BODY_DIAMETER / 2],
