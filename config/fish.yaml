@@ -30,3 +30,11 @@
     joint_model: quasi_static  # the paper's eq. (8); dynamic: msg_docs/dynamics.md
     added_mass_coefficient: 1.0  # C_a [-] (dynamic model)
     joint_damping_ratio: 0.05  # zeta [-] (dynamic model)
+    body_model: tethered  # held still (the paper); free: swims (msg_docs/swimming.md)
+    body_length: 0.25  # L [m] (body_model free)
+    body_diameter: 0.08  # D [m]
+    body_mass: 0.84  # M [kg], the whole fish
+    body_drag_coefficient_surge: 0.3  # C_x [-]
+    body_drag_coefficient_sway: 1.0  # C_y [-]
+    odom_frame_id: odom
+    base_frame_id: base_link

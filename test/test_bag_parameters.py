@@ -11,7 +11,7 @@ import yaml
 
 from fish_sim.analysis import analyze_recording, load_recording
 from test_analysis import sine_samples, write_bag
-from test_bag_record import fishsim, start_recorder
+from test_bag_record import fishsim, start_recorder, wait_for_live_count
 
 FISH_TOPICS = ('peduncle/command', 'joint_states', 'fin/wrench', 'node_parameters')
 
@@ -138,9 +138,11 @@ def test_default_recording_holds_every_parameter(ros, tmp_path):
     """`fishsim record` without topics takes node_parameters: no parameter is unknown."""
     ros.start('sim_node')
     ros.start('controller_node')
+    ros.wait_for_node('/sim_node')
+    ros.wait_for_node('/controller_node')
     bag = tmp_path / 'stopped'
     recorder = start_recorder(ros, bag)
-    ros.spin_for(3.0)
+    wait_for_live_count(ros, bag, 1000, timeout=60.0)  # a few cycles of every data topic
     assert recorder.stop(signal.SIGINT) == 0, recorder.log()
     recording = load_recording(bag)
     assert recording.parameters['joint_stiffness'][0].node == '/sim_node'
