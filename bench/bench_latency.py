@@ -77,6 +77,8 @@ def main() -> int:
         'sim_node': [str(bin_dir / 'sim_node')],
         'sim_node, joint_model dynamic': [str(bin_dir / 'sim_node'), '--ros-args', '-p',
                                           'joint_model:=dynamic'],
+        'sim_node, body_model free': [str(bin_dir / 'sim_node'), '--ros-args', '-p',
+                                      'body_model:=free'],
     }
     rclpy.init(domain_id=domain)
     node = rclpy.create_node('latency_probe')
@@ -117,10 +119,12 @@ def main() -> int:
               f'{percentile(values, 0.9) * 1e3:8.3f} | {percentile(values, 0.99) * 1e3:8.3f} |')
     print(f'\nratio of medians, same round ({args.rounds} rounds): median [min ... max]')
     for baseline in ('echo (bare rclpy, SingleThreaded)', 'echo (bare rclpy, EventsExecutor)'):
-        for subject in ('sim_node', 'sim_node, joint_model dynamic'):
+        for subject in ('sim_node', 'sim_node, joint_model dynamic',
+                        'sim_node, body_model free'):
+            targets = '(target <= 1.2)' if 'free' in subject else '(target <= 1.5)'
             ratios = [s / b for s, b in zip(round_medians[subject], round_medians[baseline])]
             print(f'{subject} / {baseline}: {statistics.median(ratios):.2f} '
-                  f'[{min(ratios):.2f} ... {max(ratios):.2f}] (target <= 1.5)')
+                  f'[{min(ratios):.2f} ... {max(ratios):.2f}] {targets}')
     node.destroy_node()
     rclpy.shutdown()
     lock.close()
