@@ -55,19 +55,29 @@ def test_joint_model_switch_at_runtime_follows_dynamic_model(ros):
     assert start is not None and start >= 0, 'the outputs never left the quasi-static model'
     assert after[start].velocity[1] == 0.0
 
+    # Replay every command the node answered from there on, in order (the test may miss a
+    # joint_states message under load: the node still stepped through its command), and compare
+    # where this test received the outputs. A command this test missed ends the replay.
+    joints_by_stamp = {stamp_ns(m): m for m in after}
+    stamps = sorted(s for s in by_stamp if s >= stamp_ns(after[start]))
+    period_ns = min(b - a for a, b in zip(stamps, stamps[1:]))
     model = DynamicFin(DynamicParameters())
     previous = None
     compared = 0
-    for message in after[start:]:
-        point = by_stamp[stamp_ns(message)]
+    for stamp in stamps:
+        if previous is not None and stamp - previous[0] > period_ns:
+            break  # a command this test did not receive: the replay cannot follow the node
+        point = by_stamp[stamp]
         sample = (point.positions[0], point.velocities[0], point.accelerations[0])
         if previous is None:
             model.reset(phi=fin_state(fin, *sample).phi)
             state = model.evaluate(*sample)
         else:
-            dt = (stamp_ns(message) - previous[0]) * 1e-9
-            state = model.step(dt, *previous[1], *sample)
-        previous = (stamp_ns(message), sample)
+            state = model.step((stamp - previous[0]) * 1e-9, *previous[1], *sample)
+        previous = (stamp, sample)
+        message = joints_by_stamp.get(stamp)
+        if message is None or stamp not in wrench_by_stamp:
+            continue
         assert message.position[1] == pytest.approx(state.phi, rel=1e-9, abs=1e-15)
         assert message.velocity[1] == pytest.approx(state.phi_dot, rel=1e-9, abs=1e-15)
         assert message.effort[1] == pytest.approx(state.joint_torque, rel=1e-9, abs=1e-15)
