@@ -80,7 +80,7 @@ def _rates_function(hull: HullParameters):
     def rates(state: tuple, drive: Drive) -> tuple:
         body = BodyState(*state[:6])
         result = evaluate(k, fin, body, drive)
-        return (*result.rates, body.u, result.load.fin.thrust, result.power,
+        return (*result.rates, body.u, result.load.force[0], result.power,
                 result.fin_dissipation, result.hull_dissipation)
 
     return rates

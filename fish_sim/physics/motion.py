@@ -36,7 +36,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from fish_sim.model import FinParameters, FinState, fin_response, fin_state
+from fish_sim.model import FinParameters, _solve_deflection_vector, solve_deflection
 from fish_sim.physics.hull import HullParameters, hull_drag
 
 #: The body_model free supports this fin-joint model only (see `check_joint_model`).
@@ -93,15 +93,21 @@ def swim_constants(hull: HullParameters) -> SwimConstants:
 
 
 class FinLoad(NamedTuple):
-    """The fin on the moving body at one instant (base_link axes)."""
+    """The fin on the moving body at one instant (base_link axes; floats or arrays)."""
 
     p: tuple  # fin centre (p_x, p_y) [m]
     p_dot: tuple  # its velocity relative to the hull [m/s]
     p_ddot: tuple  # its acceleration relative to the hull [m/s^2]
     e_theta: tuple  # (sin(theta), -cos(theta)) [-]
     v_eff: float  # the fin centre's velocity relative to the water along e_theta [m/s]
-    fin: FinState  # eqs. (3)-(9) with v -> v_eff (its velocity, power, drive_torque: tethered)
-    force: tuple  # F_h = N*n_f [N]
+    inertia_force: float  # F_m = -m*r*theta_ddot [N] along e_theta, eq. (4)
+    phi: float  # [rad], eq. (8) with v -> v_eff
+    multiple_roots: bool  # eq. (8) had several roots (the smallest |phi| is taken)
+    alpha: float  # theta + phi [rad], eq. (3)
+    normal_force: float  # N = -c*v_eff*|v_eff| [N]
+    force: tuple  # F_h = N*n_f, n_f = (sin(alpha), -cos(alpha)) [N]; F_h . x_hat = F_T (eq. 9)
+    resistance: float  # F_D = F_h . e_theta = N*cos(phi) [N], eq. (5)
+    joint_torque: float  # T_k = (F_m + F_D*cos(phi))*b/2 [N*m], eq. (7)
 
 
 def sin_cos(angle) -> tuple:
@@ -112,16 +118,21 @@ def sin_cos(angle) -> tuple:
     return np.sin(angle), np.cos(angle)
 
 
-def _fin_balance(fin: FinParameters, theta, v_eff, theta_ddot, lever_arm: float) -> FinState:
-    """Eq. (8) and eqs. (3)-(9) with v -> v_eff, by fish_sim.model: its eq. (2) is v = r*theta_dot,
-    so the peduncle rate that gives v_eff is v_eff/r. Floats: fin_state; arrays: fin_response."""
-    if np.ndim(theta) == 0 and np.ndim(v_eff) == 0 and np.ndim(theta_ddot) == 0:
-        return fin_state(fin, float(theta), float(v_eff) / lever_arm, float(theta_ddot))
-    return fin_response(fin, theta, v_eff / lever_arm, theta_ddot)
+def _deflection(beta, gamma):
+    """Eq. (8)'s root by fish_sim.model's solver: (phi [rad], multiple_roots); floats by
+    `solve_deflection`, arrays by its vectorised twin (private to fish_sim.model)."""
+    if isinstance(beta, float) and isinstance(gamma, float):
+        return solve_deflection(beta, gamma)
+    beta, gamma = np.broadcast_arrays(np.asarray(beta, dtype=float), gamma)
+    return _solve_deflection_vector(np.ascontiguousarray(beta), np.ascontiguousarray(gamma))
 
 
 def fin_load(k: SwimConstants, fin: FinParameters, body: BodyState, drive: Drive) -> FinLoad:
-    """The fin centre's kinematics, v_eff and the water's force F_h (module docstring)."""
+    """The fin centre's kinematics, v_eff and the water's force F_h (module docstring).
+
+    Eq. (8) with v -> v_eff: k*phi = (b/2)*(F_m + F_D*cos(phi)), i.e. g(phi) = phi - beta +
+    gamma*cos(phi)^2 = 0 with beta = (b/2k)*F_m, gamma = (b/2k)*c*v_eff*|v_eff|.
+    """
     r = k.lever_arm
     sin_t, cos_t = sin_cos(drive.theta)
     p = (k.joint_position - r * cos_t, -r * sin_t)
@@ -133,11 +144,19 @@ def fin_load(k: SwimConstants, fin: FinParameters, body: BodyState, drive: Drive
     p_ddot = (tangential * sin_t + centripetal * cos_t, -tangential * cos_t + centripetal * sin_t)
     u, v, w = body.u, body.v, body.w
     v_eff = (u - w * p[1]) * sin_t - (v + w * p[0]) * cos_t + rate
-    state = _fin_balance(fin, drive.theta, v_eff, drive.theta_ddot, r)
-    sin_a, cos_a = sin_cos(state.alpha)
-    force = (state.normal_force * sin_a, -state.normal_force * cos_a)
-    return FinLoad(p=p, p_dot=p_dot, p_ddot=p_ddot, e_theta=e_theta, v_eff=v_eff, fin=state,
-                   force=force)
+    inertia_force = -k.fin_mass * tangential  # F_m = -m*r*theta_ddot [N], eq. (4)
+    drag = fin.drag_factor * v_eff * abs(v_eff)  # c*v_eff*|v_eff| [N], c = C_D*rho*b*h/2
+    compliance = 0.5 * fin.fin_length / fin.joint_stiffness  # b/2k [rad/N]
+    phi, multiple = _deflection(compliance * inertia_force, compliance * drag)
+    alpha = drive.theta + phi
+    sin_a, cos_a = sin_cos(alpha)
+    cos_phi = sin_cos(phi)[1]
+    resistance = -drag * cos_phi  # F_D = N*cos(phi) [N], eq. (5) with v_eff
+    return FinLoad(
+        p=p, p_dot=p_dot, p_ddot=p_ddot, e_theta=e_theta, v_eff=v_eff,
+        inertia_force=inertia_force, phi=phi, multiple_roots=multiple, alpha=alpha,
+        normal_force=-drag, force=(-drag * sin_a, drag * cos_a), resistance=resistance,
+        joint_torque=(inertia_force + resistance * cos_phi) * 0.5 * fin.fin_length)
 
 
 class Evaluation(NamedTuple):
@@ -237,7 +256,7 @@ def deflection_rate(fin: FinParameters, evaluation: Evaluation, body: BodyState,
                  + (v_dot + w_dot * p_x + w * pd_x) * minus_cos_t
                  + (v + w * p_x) * theta_dot * sin_t + fin.lever_arm * drive.theta_ddot)
     compliance = 0.5 * fin.fin_length / fin.joint_stiffness  # b/2k [rad/N]
-    phi = load.fin.phi
+    phi = load.phi
     gamma = compliance * fin.drag_factor * load.v_eff * abs(load.v_eff)
     beta_dot = -compliance * fin.fin_mass * fin.lever_arm * theta_jerk
     gamma_dot = compliance * 2.0 * fin.drag_factor * abs(load.v_eff) * v_eff_dot

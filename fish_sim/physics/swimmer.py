@@ -15,8 +15,8 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from fish_sim.dynamics import _quintic_hermite
-from fish_sim.model import DeflectionError, FinParameters
+from fish_sim.dynamics import DynamicParameters, _quintic_hermite
+from fish_sim.model import SMALL_DEFLECTION_LIMIT, DeflectionError, FinParameters
 from fish_sim.physics.hull import HullParameters
 from fish_sim.physics.motion import (BodyState, Drive, Evaluation, SwimConstants,
                                      deflection_rate, evaluate, rk4_step, swim_constants)
@@ -24,6 +24,10 @@ from fish_sim.physics.motion import (BodyState, Drive, Evaluation, SwimConstants
 #: [s] the longest RK4 sub-step: one step per command at 200 Hz; at f = 2 Hz (100 steps a
 #: cycle) the reference numbers are met to ~1e-5 (msg_docs/swimming.md).
 MAX_SUBSTEP = 0.005
+
+#: More sub-steps than this for one command interval: the command is refused (ValueError), a
+#: drive that fast (or a command gap that long) is outside what the model can follow.
+MAX_SUBSTEPS = 10000
 
 #: h*lambda at most this: RK4 is stable to h*lambda = 2.78 and its relative error per step on
 #: a decaying mode is ~(h*lambda)^5/120, 3e-4 at 0.5.
@@ -99,6 +103,8 @@ class FreeSwimmer:
         hull's fin (ValueError if M > m then fails)."""
         if not isinstance(hull, HullParameters):
             raise ValueError(f'hull must be a HullParameters, got {hull!r}')
+        if isinstance(fin, DynamicParameters):
+            raise ValueError('joint_model dynamic is not available with body_model free yet')
         if fin is not None and not isinstance(fin, FinParameters):
             raise ValueError(f'fin must be a FinParameters (joint_model quasi_static), '
                              f'got {fin!r}')
@@ -137,7 +143,11 @@ class FreeSwimmer:
         rate = (self._fin_rate * speed + 2.0 * k.d_x * abs(s.u) / k.m11
                 + 2.0 * k.d_y * abs(s.v) / k.m22 + 2.0 * k.d_w * abs(s.w) / k.J_h)
         longest = min(MAX_SUBSTEP, RATE_FACTOR / rate) if rate > 0.0 else MAX_SUBSTEP
-        return max(1, math.ceil(dt / longest - 1e-9))  # 1e-9: dt == longest is one step
+        needed = dt / longest - 1e-9  # 1e-9: dt == longest is one step
+        if not needed <= MAX_SUBSTEPS:  # also NaN
+            raise ValueError(f'the command needs {needed:.3g} RK4 sub-steps (more than '
+                             f'{MAX_SUBSTEPS}): drive too fast or dt too long ({dt!r} s)')
+        return max(1, math.ceil(needed))
 
     def evaluate(self, theta: float, theta_dot: float, theta_ddot: float) -> SwimSample:
         """The outputs at the current state for this command, without integrating."""
@@ -181,18 +191,18 @@ class FreeSwimmer:
 def _to_sample(fin: FinParameters, state: BodyState, drive: Drive, jerk: float,
                result: Evaluation) -> SwimSample:
     """SwimSample of an evaluation; ValueError if any of its numbers is not finite."""
-    balance = result.load.fin
+    load = result.load
     u_dot, v_dot, w_dot = (float(x) for x in result.rates[:3])
     sample = SwimSample(
-        state=state, u_dot=u_dot, v_dot=v_dot, w_dot=w_dot, phi=balance.phi,
+        state=state, u_dot=u_dot, v_dot=v_dot, w_dot=w_dot, phi=float(load.phi),
         phi_dot=float(deflection_rate(fin, result, state, drive, jerk)),
-        alpha=balance.alpha, v_eff=float(result.load.v_eff), thrust=balance.thrust,
-        resistance=balance.resistance, normal_force=balance.normal_force,
-        drive_torque=float(result.drive_torque), joint_torque=balance.joint_torque,
+        alpha=float(load.alpha), v_eff=float(load.v_eff), thrust=float(load.force[0]),
+        resistance=float(load.resistance), normal_force=float(load.normal_force),
+        drive_torque=float(result.drive_torque), joint_torque=float(load.joint_torque),
         power=float(result.power), fin_dissipation=float(result.fin_dissipation),
         hull_dissipation=float(result.hull_dissipation),
-        large_deflection=bool(balance.large_deflection),
-        multiple_roots=bool(balance.multiple_roots))
+        large_deflection=bool(abs(load.phi) > SMALL_DEFLECTION_LIMIT),
+        multiple_roots=bool(load.multiple_roots))
     if not math.isfinite(sum(sample[1:16])):
         raise ValueError(f'non-finite outputs: {sample}')
     return sample
