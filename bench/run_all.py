@@ -12,8 +12,8 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-BENCHES = ['bench_model.py', 'bench_dynamics.py', 'bench_latency.py', 'bench_recorder.py',
-           'bench_loader.py', 'bench_sweep.py']
+BENCHES = ['bench_model.py', 'bench_dynamics.py', 'bench_hull.py', 'bench_latency.py',
+           'bench_recorder.py', 'bench_loader.py', 'bench_sweep.py']
 
 
 def machine() -> str:

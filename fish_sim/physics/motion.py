@@ -265,10 +265,11 @@ def deflection_rate(fin: FinParameters, evaluation: Evaluation, body: BodyState,
 
 
 def rk4_step(rates: Callable[[tuple, Drive], tuple], state: tuple, h, start: Drive,
-             middle: Drive, end: Drive) -> tuple:
+             middle: Drive, end: Drive, first: tuple | None = None) -> tuple:
     """One classical RK4 step of y' = rates(y, drive) over h, the drive given at the step's
-    start, middle and end; y a tuple of floats or arrays."""
-    k1 = rates(state, start)
+    start, middle and end; y a tuple of floats or arrays. `first`: rates(state, start) when the
+    caller has them already (the stepper's last sample: first same as last)."""
+    k1 = rates(state, start) if first is None else first
     k2 = rates(tuple(y + 0.5 * h * d for y, d in zip(state, k1)), middle)
     k3 = rates(tuple(y + 0.5 * h * d for y, d in zip(state, k2)), middle)
     k4 = rates(tuple(y + h * d for y, d in zip(state, k3)), end)

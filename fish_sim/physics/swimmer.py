@@ -115,6 +115,7 @@ class FreeSwimmer:
         # lambda = fin_rate*|v_eff| + hull terms [1/s] (module docstring)
         self._fin_rate = 2.0 * self._hull.fin.drag_factor * (1.0 / k.m22 + reach * reach / k.J_h)
         self._reach = reach
+        self._end: tuple[Drive, tuple] | None = None  # (drive, rates) of the last sample
 
     @property
     def hull(self) -> HullParameters:
@@ -133,6 +134,7 @@ class FreeSwimmer:
         state = BodyState() if state is None else BodyState(*(float(x) for x in state))
         _check_finite(**state._asdict())
         self._state = state
+        self._end = None
 
     def substeps(self, dt: float, start: Drive, end: Drive) -> int:
         """RK4 sub-steps for this command interval (the rule of the module docstring)."""
@@ -152,7 +154,10 @@ class FreeSwimmer:
     def evaluate(self, theta: float, theta_dot: float, theta_ddot: float) -> SwimSample:
         """The outputs at the current state for this command, without integrating."""
         _check_finite(theta=theta, theta_dot=theta_dot, theta_ddot=theta_ddot)
-        return self._sample(self._state, Drive(theta, theta_dot, theta_ddot), 0.0)
+        drive = Drive(theta, theta_dot, theta_ddot)
+        sample, rates = self._sample(self._state, drive, 0.0)
+        self._end = (drive, rates)
+        return sample
 
     def step(self, dt: float, theta0: float, theta_dot0: float, theta_ddot0: float,
              theta1: float, theta_dot1: float, theta_ddot1: float) -> SwimSample:
@@ -167,25 +172,29 @@ class FreeSwimmer:
         n = self.substeps(dt, drive.start, drive.end)
         h = dt / n
         state = tuple(self._state)
+        # the last sample's rates are this step's first stage if it ended on this command
+        first = self._end[1] if self._end is not None and self._end[0] == drive.start else None
         try:
             for index in range(n):
                 state = rk4_step(self._rates, state, h, drive.at(index / n),
-                                 drive.at((index + 0.5) / n), drive.at((index + 1) / n))
+                                 drive.at((index + 0.5) / n), drive.at((index + 1) / n),
+                                 first if index == 0 else None)
             if not math.isfinite(sum(state)):
                 raise ValueError(f'the body diverged: {BodyState(*state)}')
-            sample = self._sample(BodyState(*(float(x) for x in state)), drive.end,
-                                  drive.jerk(1.0))
+            sample, rates = self._sample(BodyState(*(float(x) for x in state)), drive.end,
+                                         drive.jerk(1.0))
         except (DeflectionError, OverflowError) as error:
             raise ValueError(f'the body diverged: {error}') from None
-        self._state = sample.state
+        self._state, self._end = sample.state, (drive.end, rates)
         return sample
 
     def _rates(self, state: tuple, drive: Drive) -> tuple:
         return evaluate(self._constants, self._hull.fin, BodyState(*state), drive).rates
 
-    def _sample(self, state: BodyState, drive: Drive, jerk: float) -> SwimSample:
+    def _sample(self, state: BodyState, drive: Drive, jerk: float) -> tuple[SwimSample, tuple]:
+        """The outputs at (state, drive) and the rates there."""
         result = evaluate(self._constants, self._hull.fin, state, drive)
-        return _to_sample(self._hull.fin, state, drive, jerk, result)
+        return _to_sample(self._hull.fin, state, drive, jerk, result), result.rates
 
 
 def _to_sample(fin: FinParameters, state: BodyState, drive: Drive, jerk: float,
