@@ -424,6 +424,16 @@ def test_non_finite_input_raises_and_keeps_the_state():
     assert swimmer.state == BodyState()
 
 
+def test_reused_first_stage_changes_nothing():
+    """The stepper reuses the last sample's rates as the next step's first RK4 stage: a stepper
+    that forgets them (reset to the same state before every step) gives the same numbers."""
+    commands = drive_commands(FIG6['amplitude'], 2.0, 0.1, 200.0, 1.0)
+    cached, fresh = FreeSwimmer(HullParameters()), FreeSwimmer(HullParameters())
+    for previous, current in zip(commands, commands[1:]):
+        fresh.reset(cached.state)
+        assert fresh.step(0.005, *previous, *current) == cached.step(0.005, *previous, *current)
+
+
 def test_substeps_follow_the_documented_rule():
     """One RK4 step a command at 200 Hz; 5 ms sub-steps for slower commands; more where the
     fin's drag damps the body fast."""
