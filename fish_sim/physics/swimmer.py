@@ -74,6 +74,9 @@ class _Interpolant:
         self.coefficients = _quintic_hermite(dt, *start, *end)  # (v0, a0/2, c3, c4, c5)
 
     def at(self, s: float) -> Drive:
+        """theta, theta_dot, theta_ddot at s; the commands themselves at s = 0 and 1."""
+        if s == 0.0:
+            return self.start
         if s == 1.0:
             return self.end
         v0, a0, c3, c4, c5 = self.coefficients
