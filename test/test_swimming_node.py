@@ -132,3 +132,39 @@ def test_bad_hull_parameters_are_refused_with_a_reason(ros):
     [result] = ros.set_parameters('/sim_node', {'joint_model': 'dynamic'})
     assert not result.successful and 'dynamic' in result.reason
     assert tuple(HULL_PARAMETERS) == HULL_FIELDS  # the node's names are the model's
+
+
+def test_a_command_that_would_blow_up_the_body_is_dropped_and_the_state_kept(ros):
+    """A wild command (theta_dot = 1e9 rad/s) would make the integration non-finite: the node
+    warns, keeps its last good state (no silent reset) and answers the next command."""
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    sim = ros.start('sim_node', '-p', 'body_model:=free')
+    odom = ros.collect(Odometry, 'odom')
+    publisher = ros.publisher(JointTrajectory, 'peduncle/command')
+    ros.wait_for_subscribers(publisher)
+    ros.wait_for_publishers('odom')
+
+    def send(i: int, theta_dot: float) -> None:
+        t = 1.0 + 0.005 * i
+        message = JointTrajectory(joint_names=['peduncle_joint'], points=[JointTrajectoryPoint(
+            positions=[0.3 * math.sin(2 * math.pi * t)], velocities=[theta_dot],
+            accelerations=[0.0])])
+        message.header.stamp.sec, message.header.stamp.nanosec = divmod(
+            int(round(t * 1e9)), 1_000_000_000)
+        publisher.publish(message)
+
+    for i in range(200):
+        send(i, 0.6 * math.pi * math.cos(2 * math.pi * (1.0 + 0.005 * i)))
+        ros.spin_for(0.002)
+    ros.spin_until(lambda: len(odom) >= 200, what='odom of the good commands')
+    before = odom[-1].twist.twist.linear.x
+    send(200, 1e9)
+    ros.wait_for_log(sim, 'dropped command')
+    send(201, 0.6 * math.pi)
+    ros.spin_until(lambda: len(odom) >= 201, what='odom after the bad command')
+    assert len(odom) == 201  # the bad one has no outputs
+    after = odom[-1]
+    assert math.isfinite(after.twist.twist.linear.x)
+    assert abs(after.twist.twist.linear.x - before) < 0.01  # went on from the kept state
+    assert sim.alive()
