@@ -9,7 +9,7 @@ from scipy.integrate import solve_ivp
 
 from fish_sim.model import FinParameters, fin_response, peduncle_kinematics
 from fish_sim.physics import (BodyState, FreeSwimmer, HullParameters, check_joint_model,
-                              held_still, lamb_coefficients, simulate_free)
+                              held_still, lamb_coefficients, simulate_free, steady_free)
 from fish_sim.physics.motion import (Drive, evaluate, fin_load, kinetic_energy, rk4_step,
                                      swim_constants)
 from fish_sim.physics.swimmer import MAX_SUBSTEP
@@ -359,6 +359,34 @@ def test_stepper_at_200_hz_lands_on_the_reference():
         assert np.mean([s.state.u for s in last]) == pytest.approx(surge, rel=1e-3)
         assert np.mean([s.thrust for s in last]) == pytest.approx(thrust, rel=1e-3)
         assert np.mean([s.power for s in last]) == pytest.approx(power, rel=1e-3)
+
+
+def test_steady_state_by_shooting():
+    """steady_free: the periodic steady state of the Fig. 6 drive is the 200 s row, a fixed
+    point of the cycle map; there the energy balance closes to 1e-6 (100 steps a cycle: RK4's
+    error on the integrals is all that is left); mirrored drives give mirrored states; A = 0
+    rests."""
+    amplitude = np.array([FIG6['amplitude'], FIG6['amplitude'], -FIG6['amplitude'], 0.0])
+    result = steady_free(HullParameters(), None, amplitude, 1.0, [0.0, 0.1, -0.1, 0.2],
+                         samples_per_cycle=100)
+    statistics, window = result.statistics, result.window
+    assert np.all(statistics.settled) and np.all(statistics.cycles < 30)
+    _, _, surge, _, yaw_amplitude, thrust, power = REFERENCE_ROWS[1]
+    assert statistics.mean_surge[0] == pytest.approx(surge, rel=1e-3)
+    assert statistics.yaw_amplitude[0] == pytest.approx(yaw_amplitude, rel=1e-3)
+    assert statistics.mean_thrust[0] == pytest.approx(thrust, rel=1e-3)
+    assert statistics.mean_power[0] == pytest.approx(power, rel=1e-3)
+    assert abs(statistics.mean_yaw_rate[0]) < 1e-9
+    for name in ('u', 'v', 'w'):  # periodic: 3 cycles later the same velocities
+        values = getattr(window, name)[:3]
+        assert np.max(np.abs(values[:, -1] - values[:, 0])) < 1e-9, name
+    residual = (statistics.mean_power[:3] - statistics.mean_fin_dissipation[:3]
+                - statistics.mean_hull_dissipation[:3]) / statistics.mean_power[:3]
+    assert np.max(np.abs(residual)) < 1e-6, residual
+    assert statistics.mean_yaw_rate[1] < 0.0  # theta0 > 0 turns right, at steady state too
+    assert statistics.mean_yaw_rate[2] == pytest.approx(-statistics.mean_yaw_rate[1], rel=1e-9)
+    assert window.u[2] == pytest.approx(window.u[1], rel=1e-9)
+    assert statistics.mean_surge[3] == 0.0 and statistics.mean_power[3] == 0.0
 
 
 # --- numerics ------------------------------------------------------------------------------------

@@ -57,16 +57,16 @@ def _check_count(name: str, value, least: int) -> None:
         raise ValueError(f'{name} must be an integer >= {least}, got {value!r}')
 
 
-def _drive_arrays(amplitude, frequency, neutral_angle, duration):
-    """The drive cases as flat float arrays, and their shape; ValueError for bad values."""
+def _drive_arrays(**values):
+    """The drive cases (named arrays: amplitude, frequency, neutral_angle, ...) as flat float
+    arrays, and their broadcast shape; ValueError for bad values (all but the angles > 0)."""
     arrays = {}
-    for name, value in (('amplitude', amplitude), ('frequency', frequency),
-                        ('neutral_angle', neutral_angle), ('duration', duration)):
+    for name, value in values.items():
         array = np.asarray(value)
         if array.dtype.kind not in 'iuf' or not np.all(np.isfinite(array)):
             raise ValueError(f'{name} must be finite numbers, got {value!r}')
         arrays[name] = array.astype(float)
-    for name in ('frequency', 'duration'):
+    for name in set(arrays) - {'amplitude', 'neutral_angle'}:
         if np.any(arrays[name] <= 0.0):
             raise ValueError(f'{name} must be > 0 everywhere')
     shape = np.broadcast_shapes(*(a.shape for a in arrays.values()))
@@ -128,9 +128,24 @@ def _extreme(values: np.ndarray) -> np.ndarray:
     return np.where(usable, refined, values[index, columns])
 
 
+def _cycle(rates, drive: _Drive, step: np.ndarray, state: tuple, samples: int,
+           trace: np.ndarray | None = None) -> tuple:
+    """One drive cycle of every column by RK4 from `state`; the body's state before each step
+    goes to trace[sample] (shape (samples, 6, columns)) if given."""
+    for sample in range(samples):
+        if trace is not None:
+            trace[sample] = state[:6]
+        state = rk4_step(rates, state, step, drive.at(2 * sample), drive.at(2 * sample + 1),
+                         drive.at(2 * sample + 2))
+    if not all(np.all(np.isfinite(x)) for x in state):
+        raise ValueError('the body diverged in some cases (non-finite state)')
+    return state
+
+
 def _integrate(rates, drive: _Drive, step: np.ndarray, cycles: np.ndarray, samples: int,
-               last_cycles: int):
-    """Every case from rest for its `cycles` cycles; returns (at_cycle_starts, window, final).
+               last_cycles: int, initial: tuple | None = None):
+    """Every case from `initial` (default: rest, integrals 0) for its `cycles` cycles; returns
+    (at_cycle_starts, window, final).
 
     at_cycle_starts: (psi, *INTEGRALS) at every cycle start and the end, (6, cycles + 1, cases);
     window: (u, v, w, x, y, psi) at every step of each case's last `last_cycles` cycles and its
@@ -140,7 +155,8 @@ def _integrate(rates, drive: _Drive, step: np.ndarray, cycles: np.ndarray, sampl
     at_cycle_starts = np.full((1 + len(INTEGRALS), cycles.max() + 1, n), np.nan)
     window = np.empty((6, last_cycles * samples + 1, n))
     final = np.empty((6 + len(INTEGRALS), n))
-    state = tuple(np.zeros(n) for _ in range(6 + len(INTEGRALS)))
+    state = tuple(np.zeros(n) for _ in range(6 + len(INTEGRALS))) if initial is None \
+        else initial
     index = np.arange(n)  # the cases still running
     for cycle in range(cycles.max()):
         keep = cycles[index] > cycle
@@ -150,13 +166,8 @@ def _integrate(rates, drive: _Drive, step: np.ndarray, cycles: np.ndarray, sampl
         at_cycle_starts[:, cycle, index] = state[5:]
         slot = cycle - (cycles[index] - last_cycles)  # this cycle's place in the window
         recording = slot >= 0
-        trace = np.empty((samples, 6, index.size))
-        for sample in range(samples):
-            trace[sample] = state[:6]
-            state = rk4_step(rates, state, step, drive.at(2 * sample),
-                             drive.at(2 * sample + 1), drive.at(2 * sample + 2))
-        if not all(np.all(np.isfinite(x)) for x in state):
-            raise ValueError('the body diverged in some cases (non-finite state)')
+        trace = np.empty((samples, 6, index.size)) if np.any(recording) else None
+        state = _cycle(rates, drive, step, state, samples, trace)
         for place in np.unique(slot[recording]):
             chosen = slot == place
             window[:, place * samples:(place + 1) * samples, index[chosen]] = \
@@ -205,7 +216,8 @@ def simulate_free(hull: HullParameters, fin: FinParameters | None, amplitude, fr
     _check_count('last_cycles', last_cycles, 1)
     if fin is not None:
         hull = hull.with_fin(fin)
-    cases, shape = _drive_arrays(amplitude, frequency, neutral_angle, duration)
+    cases, shape = _drive_arrays(amplitude=amplitude, frequency=frequency,
+                                 neutral_angle=neutral_angle, duration=duration)
     cycles = np.rint(cases['duration'] * cases['frequency']).astype(int)
     if np.any(cycles < last_cycles):
         raise ValueError(f'duration*frequency must be >= last_cycles ({last_cycles}) cycles')
@@ -217,8 +229,14 @@ def simulate_free(hull: HullParameters, fin: FinParameters | None, amplitude, fr
         last_cycles)
     statistics = _statistics(at_cycle_starts, window, cycles, period, last_cycles,
                              hull.body_length)
-    t = (cycles - last_cycles) * period + np.linspace(0.0, 1.0, window.shape[1])[:, None] \
-        * (last_cycles * period)
+    start = (cycles - last_cycles) * period  # [s], the window's start
+    return _result(statistics, window, final, start, period, last_cycles, shape)
+
+
+def _result(statistics: FreeSwimStatistics, window: np.ndarray, final: np.ndarray,
+            start: np.ndarray, period: np.ndarray, last_cycles: int, shape: tuple):
+    """FreeSwimResult of flat per-case arrays, reshaped to the case shape."""
+    t = start + np.linspace(0.0, 1.0, window.shape[1])[:, None] * (last_cycles * period)
 
     def per_case(array):  # (samples, cases) -> shape + (samples,)
         return np.moveaxis(array, 0, -1).reshape(shape + array.shape[:1])

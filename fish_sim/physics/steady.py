@@ -1,0 +1,126 @@
+"""steady_free: the periodic steady state of model S1 for many drive cases, by shooting.
+
+Pure Python and numpy (no rclpy). From rest the fish's surge settles slowly (a time constant of
+~20 s at the Fig. 6 drive: 200 cycles to 1e-4), so maps of the settled speed integrate the
+fixed point of the cycle map instead. The body's equations do not depend on its pose (x, y, psi:
+the water is the same everywhere and in every direction), so the cycle map acts on
+z = (u, v, w) at the start of a drive cycle, P(z) = (u, v, w) one cycle later, and the
+periodic steady state is P(z) = z. After `warmup_cycles` cycles from rest, Newton's method on
+P(z) - z = 0 with the Jacobian dP/dz from three perturbed copies of each case (finite
+differences: four columns a case a cycle) reaches it in a few cycles. The slow surge mode makes
+dP/dz - I nearly singular, so the first Newton steps can overshoot and the mismatch grow before
+it falls; a step is taken unless it is not finite or the mismatch has grown 100-fold over the
+best so far (then the next start is the cycle's end, a plain cycle). The statistics are those
+of simulate_free over `last_cycles` cycles from the fixed point.
+
+Measured: the Fig. 6 drive settles in 5 Newton cycles after 10 warm-up cycles (one cycle then
+moves u by 2e-11 m/s), a map of 1000 cases (A 0.1-0.6 rad, f 0.5-2 Hz) in at most 11.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fish_sim.model import FinParameters
+from fish_sim.physics.batch import (FreeSwimResult, _check_count, _cycle, _drive_arrays,
+                                    _Drive, _integrate, _rates_function, _result, _statistics)
+from fish_sim.physics.hull import HullParameters
+
+#: Converged when one cycle moves (u, v, L*w) by at most this [m/s].
+STEADY_TOLERANCE = 1e-10
+
+#: Perturbation of (u, v, L*w) for the Jacobian, relative to the speed scale
+#: |u| + |v| + L*|w| + r*|A|*omega [m/s]: about the square root of a cycle's rounding (~1e-14).
+JACOBIAN_STEP = 1e-7
+
+
+def _mismatch(difference: np.ndarray, length: float) -> np.ndarray:
+    """max(|du|, |dv|, L*|dw|) [m/s] of (3, n) differences."""
+    return np.maximum(np.maximum(np.abs(difference[0]), np.abs(difference[1])),
+                      length * np.abs(difference[2]))
+
+
+def _newton_cycle(rates, drive: _Drive, step, z: np.ndarray, delta: np.ndarray,
+                  samples: int, length: float):
+    """One cycle of z and of its three perturbed copies; returns (P(z), Newton's next z)."""
+    n = z.shape[1]
+    perturbation = np.zeros((3, 4 * n))
+    perturbation[0, n:2 * n] = delta
+    perturbation[1, 2 * n:3 * n] = delta
+    perturbation[2, 3 * n:] = delta / length  # w is perturbed by delta/L [rad/s]
+    start = np.tile(z, 4) + perturbation
+    columns = np.tile(np.arange(n), 4)
+    # the state is (u, v, w, x, y, psi) only: rk4_step zips it with the first six rates
+    body = (start[0], start[1], start[2], *np.zeros((3, 4 * n)))
+    end = np.array(_cycle(rates, drive.subset(columns), step[columns], body, samples)[:3])
+    image = end[:, :n]  # P(z)
+    jacobian = np.stack([(end[:, (j + 1) * n:(j + 2) * n] - image)
+                         / (delta if j < 2 else delta / length) for j in range(3)], axis=-1)
+    matrix = np.moveaxis(jacobian, 0, 1) - np.eye(3)  # (n, 3, 3): dP/dz - I
+    with np.errstate(all='ignore'):
+        singular = ~(np.abs(np.linalg.det(matrix)) > 1e-300)  # also NaN: no Newton step
+        matrix[singular] = np.eye(3)
+        correction = np.linalg.solve(matrix, -(image - z).T[:, :, None])[:, :, 0].T
+    correction[:, singular] = np.nan
+    return image, z + correction
+
+
+def steady_free(hull: HullParameters, fin: FinParameters | None, amplitude, frequency,
+                neutral_angle=0.0, samples_per_cycle: int = 100, *, last_cycles: int = 3,
+                warmup_cycles: int = 10, max_iterations: int = 30,
+                tolerance: float = STEADY_TOLERANCE) -> FreeSwimResult:
+    """The periodic steady state of every drive case (A [rad], f [Hz], theta0 [rad], broadcast
+    together), by shooting (module docstring); statistics over `last_cycles` cycles from it.
+
+    `statistics.settled` says where the fixed point was reached within `max_iterations`,
+    `statistics.cycles` counts the cycles of each case (warm-up, shooting, statistics); the
+    window's times start at the fixed point's cycle start.
+    """
+    for name, value, least in (('samples_per_cycle', samples_per_cycle, 4),
+                               ('last_cycles', last_cycles, 1),
+                               ('warmup_cycles', warmup_cycles, 0),
+                               ('max_iterations', max_iterations, 1)):
+        _check_count(name, value, least)
+    if not (isinstance(tolerance, float) and tolerance > 0.0 and math.isfinite(tolerance)):
+        raise ValueError(f'tolerance must be a finite float > 0 m/s, got {tolerance!r}')
+    if fin is not None:
+        hull = hull.with_fin(fin)
+    cases, shape = _drive_arrays(amplitude=amplitude, frequency=frequency,
+                                 neutral_angle=neutral_angle)
+    period = 1.0 / cases['frequency']
+    step, length = period / samples_per_cycle, hull.body_length
+    drive = _Drive.of_cases(cases['neutral_angle'], cases['amplitude'], cases['frequency'],
+                            samples_per_cycle)
+    rates = _rates_function(hull)
+    n = period.size
+    state = tuple(np.zeros(n) for _ in range(6))
+    for _ in range(warmup_cycles):
+        state = _cycle(rates, drive, step, state, samples_per_cycle)
+    z = np.array(state[:3])
+    speed_scale = hull.fin.lever_arm * np.abs(drive.rate)  # r*|A|*omega [m/s]
+    settled, best = np.zeros(n, dtype=bool), np.full(n, np.inf)
+    cycles = np.full(n, warmup_cycles + last_cycles)
+    for _ in range(max_iterations):
+        active = np.nonzero(~settled)[0]
+        if active.size == 0:
+            break
+        z_active = z[:, active]
+        delta = JACOBIAN_STEP * (np.abs(z_active[0]) + np.abs(z_active[1])
+                                 + length * np.abs(z_active[2]) + speed_scale[active]
+                                 + np.finfo(float).tiny)
+        image, newton = _newton_cycle(rates, drive.subset(active), step[active], z_active,
+                                      delta, samples_per_cycle, length)
+        cycles[active] += 1
+        mismatch = _mismatch(image - z_active, length)
+        settled[active] = mismatch <= tolerance
+        usable = np.all(np.isfinite(newton), axis=0) & (mismatch < 100.0 * best[active])
+        best[active] = np.minimum(best[active], mismatch)
+        moving = ~settled[active]
+        z[:, active[moving]] = np.where(usable, newton, image)[:, moving]
+    initial = (*z, *np.zeros((3 + 5, n)))  # (u, v, w) at the fixed point, pose and integrals 0
+    at_cycle_starts, window, final = _integrate(
+        rates, drive, step, np.full(n, last_cycles), samples_per_cycle, last_cycles, initial)
+    statistics = _statistics(at_cycle_starts, window, np.full(n, last_cycles), period,
+                             last_cycles, length)._replace(settled=settled, cycles=cycles)
+    return _result(statistics, window, final, np.zeros(n), period, last_cycles, shape)
