@@ -2,9 +2,10 @@
 
 Prints markdown tables: microseconds per command of FreeSwimmer.step at 200 Hz commands (the
 Fig. 6 drive, from rest) beside fish_sim.model.fin_state (the tethered quasi-static fin) in the
-same run; then a map of drive cases (amplitude x frequency) through simulate_free, in cases per
-second. Each timing is repeated --repeat times: the median and the spread (min - max) are
-printed (the machine is shared).
+same run; then a map of drive cases (amplitude x frequency) through simulate_free (from rest)
+and steady_free (the periodic steady state by shooting), in cases per second. Each timing is
+repeated --repeat times: the median and the spread (min - max) are printed (the machine is
+shared).
 """
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from fish_sim.model import FinParameters, fin_state, peduncle_kinematics  # noqa: E402
-from fish_sim.physics import FreeSwimmer, HullParameters, simulate_free  # noqa: E402
+from fish_sim.physics import FreeSwimmer, HullParameters, simulate_free, steady_free  # noqa
 from fish_sim.physics.motion import Drive  # noqa: E402
 
 
@@ -80,18 +81,22 @@ def bench_map(repeat: int, duration: float, samples: int) -> None:
     amplitude, frequency = np.meshgrid(np.linspace(0.1, 0.6, 40), np.linspace(0.5, 2.0, 25),
                                        indexing='ij')
     cases = amplitude.size
-    times, result = timed(lambda: simulate_free(HullParameters(), None, amplitude, frequency,
-                                                0.0, duration, samples), repeat)
-    stats = result.statistics
-    print(f'## Batch map: {cases} cases (A 0.1-0.6 rad x f 0.5-2 Hz), {duration:g} s from rest, '
-          f'{samples} RK4 steps a cycle, {repeat} runs\n')
-    print('| cases | cycles (max) | run [s], median (min - max) | cases/s (median) | settled | '
-          'mean u range [m/s] |')
+    print(f'## Batch map: {cases} cases (A 0.1-0.6 rad x f 0.5-2 Hz), {samples} RK4 steps a '
+          f'cycle, {repeat} runs\n')
+    print('| path | cycles a case (max) | run [s], median (min - max) | cases/s (median) | '
+          'settled | mean u range [m/s] |')
     print('|---|---|---|---|---|---|')
-    median = statistics.median(times)
-    print(f'| {cases} | {int(stats.cycles.max())} | {spread(times, 1.0, 2)} | '
-          f'{cases / median:.0f} | {int(stats.settled.sum())} | '
-          f'{stats.mean_surge.min():.4f} - {stats.mean_surge.max():.4f} |')
+    for label, run in (
+            (f'simulate_free, {duration:g} s from rest',
+             lambda: simulate_free(HullParameters(), None, amplitude, frequency, 0.0, duration,
+                                   samples)),
+            ('steady_free (shooting, 4 columns a case a Newton cycle)',
+             lambda: steady_free(HullParameters(), None, amplitude, frequency, 0.0, samples))):
+        times, result = timed(run, repeat)
+        stats = result.statistics
+        print(f'| {label} | {int(stats.cycles.max())} | {spread(times, 1.0, 2)} | '
+              f'{cases / statistics.median(times):.0f} | {int(stats.settled.sum())} | '
+              f'{stats.mean_surge.min():.4f} - {stats.mean_surge.max():.4f} |')
     print()
 
 

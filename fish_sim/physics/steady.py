@@ -14,7 +14,7 @@ best so far (then the next start is the cycle's end, a plain cycle). The statist
 of simulate_free over `last_cycles` cycles from the fixed point.
 
 Measured: the Fig. 6 drive settles in 5 Newton cycles after 10 warm-up cycles (one cycle then
-moves u by 2e-11 m/s), a map of 1000 cases (A 0.1-0.6 rad, f 0.5-2 Hz) in at most 11.
+moves u by 2e-11 m/s), a map of 1000 cases (A 0.1-0.6 rad, f 0.5-2 Hz) in at most 8.
 """
 from __future__ import annotations
 
