@@ -132,15 +132,8 @@ def _path_figure(analysis: Analysis, recording: Recording, path: Path, pyplot) -
     axis.plot(x[0], y[0], 'o', color='tab:green', markersize=8, label=f'start (t = {t[0]:.2f} s)')
     axis.plot(x[-1], y[-1], 's', color='tab:red', markersize=8, label=f'end (t = {t[-1]:.2f} s)')
     axis.set_aspect('equal', adjustable='datalim')
-    axis.set_xlabel('x in odom [m]')
-    axis.set_ylabel('y in odom [m]')
-    axis.grid(True, alpha=0.3)
-    axis.legend(loc='best', fontsize='small')
-    figure.suptitle(f'Path of base_link ({_swimming_title(analysis)})', fontsize='medium')
-    figure.tight_layout()
-    figure.savefig(path)
-    pyplot.close(figure)
-    return path
+    return _finish(figure, axis, ('x in odom [m]', 'y in odom [m]'),
+                   f'Path of base_link ({_swimming_title(analysis)})', path, pyplot)
 
 
 def _speed_figure(analysis: Analysis, recording: Recording, path: Path, pyplot) -> Path:
@@ -158,11 +151,17 @@ def _speed_figure(analysis: Analysis, recording: Recording, path: Path, pyplot) 
         axis.hlines([row[name] for row in rows], [row['t_start_s'] for row in rows],
                     [row['t_end_s'] for row in rows], colors=color, linewidth=width,
                     label=label if rows else None, zorder=3)
-    axis.set_xlabel('time t [s]')
-    axis.set_ylabel('speed [m/s]')
+    return _finish(figure, axis, ('time t [s]', 'speed [m/s]'),
+                   f'Swimming speed ({_swimming_title(analysis)})', path, pyplot)
+
+
+def _finish(figure, axis, labels: tuple[str, str], title: str, path: Path, pyplot) -> Path:
+    """Axis labels, grid, legend and title; saved to `path` and closed."""
+    axis.set_xlabel(labels[0])
+    axis.set_ylabel(labels[1])
     axis.grid(True, alpha=0.3)
     axis.legend(loc='best', fontsize='small')
-    figure.suptitle(f'Swimming speed ({_swimming_title(analysis)})', fontsize='medium')
+    figure.suptitle(title, fontsize='medium')
     figure.tight_layout()
     figure.savefig(path)
     pyplot.close(figure)
