@@ -104,6 +104,7 @@ class LockstepSession:
                         args, env=env, stdin=subprocess.DEVNULL, stdout=log,
                         stderr=subprocess.STDOUT))
             self.recorder = LockstepNode()
+            self.recorder.expect_odom = self.sim_params.get('body_model') == 'free'
             # EventsExecutor: ~3x the steps/s of SingleThreadedExecutor here
             # (msg_docs/environment.md); only its spin() hangs, and this module drives it with
             # spin_once(timeout) alone.
@@ -180,6 +181,8 @@ class LockstepSession:
             result = future.result().result
         if not result.successful:
             raise FishSimError(f'{node_name} rejected {", ".join(values)}: {result.reason}')
+        if node_name == 'sim_node' and 'body_model' in values:
+            self.recorder.expect_odom = values['body_model'] == 'free'
         # Let the parameter event reach the recorder before the next period.
         for _ in range(3):
             self.executor.spin_once(timeout_sec=0.0)

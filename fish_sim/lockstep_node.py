@@ -32,7 +32,7 @@ RECORDED_TOPICS = {
     'visualization_marker_array': 'visualization_msgs/msg/MarkerArray',
 }
 
-_STAMPED = {COMMAND_TOPIC, JOINT_STATES_TOPIC, WRENCH_TOPIC}
+_STAMPED = {COMMAND_TOPIC, JOINT_STATES_TOPIC, WRENCH_TOPIC, 'odom'}
 
 
 def header_stamp_ns(raw: bytes) -> int:
@@ -55,6 +55,7 @@ class LockstepNode(Node):
             Clock, '/clock', QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
         self.writer = None  # a fish_sim.bag.writer.BagWriter, or None to record nothing
         self.now_ns = 0
+        self.expect_odom = False  # set by LockstepSession: sim_node's body_model is free
         self._outputs: dict[str, int] = {}  # stamped topic -> stamp [ns] of its latest message
         self._names = {}
         self._raw_subscriptions = {}
@@ -82,9 +83,11 @@ class LockstepNode(Node):
         self._clock.publish(message)
 
     def outputs_at(self, time_ns: int) -> bool:
-        """True once joint_states and fin/wrench stamped `time_ns` have arrived."""
+        """True once joint_states and fin/wrench stamped `time_ns` have arrived, and odom too
+        when the sim's body is free (`expect_odom`): it is published after them."""
         return (self._outputs.get(JOINT_STATES_TOPIC) == time_ns
-                and self._outputs.get(WRENCH_TOPIC) == time_ns)
+                and self._outputs.get(WRENCH_TOPIC) == time_ns
+                and (not self.expect_odom or self._outputs.get('odom') == time_ns))
 
     def connected(self) -> bool:
         """Both nodes match /clock, and the stamped topics' publishers match this recorder.

@@ -206,6 +206,10 @@ class SimNode(Node):
         self._joint_states = self.create_publisher(JointState, JOINT_STATES_TOPIC, DATA_QOS)
         self._wrench = self.create_publisher(WrenchStamped, WRENCH_TOPIC, DATA_QOS)
         self._odom = self.create_publisher(Odometry, ODOM_TOPIC, DATA_QOS)
+        # One message, refilled per command: building an Odometry costs ~60 us (covariances).
+        self._odom_message = Odometry()
+        self._odom_message.header.frame_id = self._odom_frame
+        self._odom_message.child_frame_id = self._base_frame
         self._markers = self.create_publisher(MarkerArray, MARKERS_TOPIC, 10)
         self.create_service(Trigger, '~/reset', self.on_reset)
         self.create_subscription(JointTrajectory, COMMAND_TOPIC, self.on_command, DATA_QOS)
@@ -418,7 +422,7 @@ class SimNode(Node):
         """odom every command; markers and the trail every MARKER_PERIOD / TRAIL_PERIOD of the
         commands' time (so RViz is not flooded at 1 kHz, and a replay draws the same)."""
         body = state.state
-        self._odom.publish(odometry(command.stamp, body, self._odom_frame, self._base_frame))
+        self._odom.publish(odometry(self._odom_message, command.stamp, body))
         if self._last_trail_ns is None or command.time_ns - self._last_trail_ns >= \
                 TRAIL_PERIOD * 1e9 or command.time_ns < self._last_trail_ns:
             self._trail.append((body.x, body.y))
@@ -462,10 +466,10 @@ class SimNode(Node):
         force = wrench.wrench.force
         force.x, force.y = plate_force(state.normal_force, state.alpha)
         wrench.wrench.torque.z = self._fin.lever_arm * state.resistance
-        if self._body_model == 'free':  # first: a lockstep driver waits for the wrench only
-            self._publish_body(command, state)
         self._joint_states.publish(joints)
         self._wrench.publish(wrench)
+        if self._body_model == 'free':
+            self._publish_body(command, state)
 
     def on_diagnostics_timer(self) -> None:
         """/diagnostics: the model's validity over the last period (msg_docs/dynamics.md)."""

@@ -25,22 +25,21 @@ def yaw_quaternion(psi: float) -> Quaternion:
     return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * psi), w=math.cos(0.5 * psi))
 
 
-def odometry(stamp: TimeMsg, state, odom_frame: str, base_frame: str) -> Odometry:
-    """REP-105 odometry of `state` (a BodyState: u, v, w in base_link; x, y, psi in odom).
+def odometry(message: Odometry, stamp: TimeMsg, state) -> Odometry:
+    """`message` (frames set by the caller) filled with REP-105 odometry of `state` (a
+    BodyState: u, v, w in base_link; x, y, psi in odom); returned for publishing.
 
     The covariances stay all zero: the model's state is exact (what simulators such as
     Gazebo's ground-truth odometry publish); there is no estimate to be uncertain about.
     """
-    message = Odometry()
     message.header.stamp = stamp
-    message.header.frame_id = odom_frame
-    message.child_frame_id = base_frame
-    message.pose.pose.position.x = float(state.x)  # [m]
-    message.pose.pose.position.y = float(state.y)
-    message.pose.pose.orientation = yaw_quaternion(float(state.psi))
-    message.twist.twist.linear.x = float(state.u)  # surge [m/s]
-    message.twist.twist.linear.y = float(state.v)  # sway [m/s]
-    message.twist.twist.angular.z = float(state.w)  # yaw rate [rad/s]
+    pose, twist = message.pose.pose, message.twist.twist
+    pose.position.x = float(state.x)  # [m]
+    pose.position.y = float(state.y)
+    pose.orientation = yaw_quaternion(float(state.psi))
+    twist.linear.x = float(state.u)  # surge [m/s]
+    twist.linear.y = float(state.v)  # sway [m/s]
+    twist.angular.z = float(state.w)  # yaw rate [rad/s]
     return message
 
 
