@@ -142,7 +142,7 @@ def test_default_recording_holds_every_parameter(ros, tmp_path):
     ros.wait_for_node('/controller_node')
     bag = tmp_path / 'stopped'
     recorder = start_recorder(ros, bag)
-    wait_for_live_count(ros, bag, 1000, timeout=60.0)  # a few cycles of every data topic
+    wait_for_live_count(ros, bag, 3000, timeout=60.0)  # ~5 s: several cycles of every topic
     assert recorder.stop(signal.SIGINT) == 0, recorder.log()
     recording = load_recording(bag)
     assert recording.parameters['joint_stiffness'][0].node == '/sim_node'
