@@ -1,10 +1,10 @@
 """Speed of the dynamic fin model: grid sweeps (batch path) and the per-command stepper.
 
 Prints markdown tables: the default sweep grid (120 cases) and a softer one through
-simulate_dynamic beside the quasi-static vectorised path (fish_sim.model.simulate_cycles) on the
-same grid; then microseconds per command of DynamicFin.step beside model.fin_state. Each timing
-is the best and the median of --repeat runs (the machine is shared: the best is the cost, the
-median shows the noise).
+simulate_dynamic beside the quasi-static vectorised path (fish_sim.physics.fin.simulate_cycles)
+on the same grid; then microseconds per command of DynamicFin.step beside fin.fin_state. Each
+timing is the best and the median of --repeat runs (the machine is shared: the best is the cost,
+the median shows the noise).
 """
 from __future__ import annotations
 
@@ -19,13 +19,13 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from fish_sim.dynamics import (  # noqa: E402
+from fish_sim.physics.dynamic_fin import (  # noqa: E402
     DynamicFin,
     DynamicParameters,
     natural_frequency,
     simulate_dynamic,
 )
-from fish_sim.model import FinParameters, fin_state, peduncle_kinematics, simulate_cycles  # noqa
+from fish_sim.physics.fin import FinParameters, fin_state, peduncle_kinematics, simulate_cycles  # noqa
 from fish_sim.sweep import DEFAULT_GRID  # noqa: E402
 
 #: A grid reaching the resonances (msg_docs/dynamics.md): k 0.02 (f_n = 1.75 Hz) to 1.0 N*m/rad.
@@ -121,7 +121,7 @@ def bench_stepper(repeat: int, steps: int) -> None:
             fin_state(fin_parameters, theta[i], theta_dot[i], theta_ddot[i])
 
     best, median, _ = timed(quasi_static, repeat)
-    print(f'| model.fin_state (quasi-static) | k = 0.1, A = pi/9, f = 1 Hz | 1000 | - | '
+    print(f'| fin.fin_state (quasi-static) | k = 0.1, A = pi/9, f = 1 Hz | 1000 | - | '
           f'{best / steps * 1e6:.1f} / {median / steps * 1e6:.1f} |')
     print()
 

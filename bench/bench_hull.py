@@ -1,8 +1,8 @@
 """Speed of the free-swimming model (fish_sim.physics): the per-command stepper and the batch map.
 
 Prints markdown tables: microseconds per command of FreeSwimmer.step at 200 Hz commands (the
-Fig. 6 drive, from rest) beside fish_sim.model.fin_state (the tethered quasi-static fin) in the
-same run; then a map of drive cases (amplitude x frequency) through simulate_free (from rest)
+Fig. 6 drive, from rest) beside fish_sim.physics.fin.fin_state (the tethered quasi-static fin) in
+the same run; then a map of drive cases (amplitude x frequency) through simulate_free (from rest)
 and steady_free (the periodic steady state by shooting), in cases per second. Each timing is
 repeated --repeat times: the median and the spread (min - max) are printed (the machine is
 shared).
@@ -20,7 +20,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from fish_sim.model import FinParameters, fin_state, peduncle_kinematics  # noqa: E402
+from fish_sim.physics.fin import FinParameters, fin_state, peduncle_kinematics  # noqa: E402
 from fish_sim.physics import FreeSwimmer, HullParameters, simulate_free, steady_free  # noqa
 from fish_sim.physics.motion import Drive  # noqa: E402
 
@@ -72,7 +72,7 @@ def bench_stepper(repeat: int, commands: int) -> None:
         dt, *(Drive(theta[i], theta_dot[i], theta_ddot[i]) for i in (0, 1)))
     print(f'| FreeSwimmer.step (body_model free) | {substeps} | '
           f'{spread(free_times, 1e6 / commands)} |')
-    print(f'| model.fin_state (tethered, quasi-static) | - | '
+    print(f'| fin.fin_state (tethered, quasi-static) | - | '
           f'{spread(tethered_times, 1e6 / commands)} |')
     print()
 

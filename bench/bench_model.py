@@ -4,7 +4,7 @@ Prints one table: throughput of the model's vectorised path (samples/s) and scal
 (calls/s) for a Table-1 case and a soft-joint case where eq. (8) folds, beside a baseline of the
 same arithmetic without any bookkeeping (a fixed number of plain Newton steps, no safeguards, no
 root choice, no checks), vectorised and in pure `math`. Medians of several repeats; the machine
-is described first. Optionally the same for an older model.py from git (--compare REV).
+is described first. Optionally the same for an older fin model from git (--compare REV).
 
     python bench/bench_model.py [--samples 1000000] [--repeats 5] [--calls 20000] [--compare REV]
 """
@@ -25,7 +25,7 @@ from typing import Callable
 
 import numpy as np
 
-from fish_sim import model
+from fish_sim.physics import fin as model
 
 #: (label, A [rad], f [Hz], k [N*m/rad])
 CASES = [
@@ -113,9 +113,14 @@ def baseline_scalar(params: model.FinParameters, theta: float, theta_dot: float,
 
 
 def model_at(revision: str) -> ModuleType:
-    """fish_sim/model.py as it was at a git revision, imported under another name."""
+    """The quasi-static fin model (today fish_sim/physics/fin.py) as it was at a git revision,
+    imported under another name. The file is found by its content (the module defining
+    `fin_state`), so revisions from before it moved into fish_sim/physics work too."""
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    source = subprocess.run(['git', '-C', root, 'show', f'{revision}:fish_sim/model.py'],
+    found = subprocess.run(['git', '-C', root, 'grep', '-l', '^def fin_state(', revision, '--',
+                            'fish_sim'], check=True, capture_output=True, text=True).stdout
+    path = found.splitlines()[0].split(':', 1)[1]  # "REV:path"
+    source = subprocess.run(['git', '-C', root, 'show', f'{revision}:{path}'],
                             check=True, capture_output=True, text=True).stdout
     with tempfile.NamedTemporaryFile('w', suffix='.py', delete=False) as file:
         file.write(source)
@@ -166,7 +171,8 @@ def main(argv: list[str] | None = None) -> int:
                         help='fin_state calls per repeat (default 20000)')
     parser.add_argument('--repeats', type=int, default=5, help='repeats; the median is shown')
     parser.add_argument('--compare', metavar='REV',
-                        help='also time fish_sim/model.py of this git revision')
+                        help='also time the fin model (fish_sim/physics/fin.py) of this git '
+                        'revision')
     args = parser.parse_args(argv)
     if args.samples < 1 or args.calls < 1 or args.repeats < 1:
         print('bench_model: --samples, --calls and --repeats must be >= 1', file=sys.stderr)
@@ -176,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             modules.append(model_at(args.compare))
         except subprocess.CalledProcessError as error:
-            print(f'bench_model: cannot read model.py at {args.compare}: '
+            print(f'bench_model: cannot read the fin model at {args.compare}: '
                   f'{error.stderr.strip()}', file=sys.stderr)
             return 2
     print(f'machine: {machine()}')

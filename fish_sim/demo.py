@@ -13,7 +13,7 @@ from pathlib import Path
 from fish_sim.domains import claim_domain
 from fish_sim.errors import FishSimError
 from fish_sim.lockstep import LockstepSession
-from fish_sim.model import FinParameters
+from fish_sim.physics.fin import FinParameters
 
 #: The case of the paper's Figs. 6-8: A = pi/9, f = 1 Hz, k = 0.1 N*m/rad, Table-1 geometry.
 FIG6_CONTROLLER = {'amplitude': math.pi / 9, 'frequency': 1.0, 'neutral_angle': 0.0}

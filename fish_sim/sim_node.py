@@ -20,9 +20,9 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from fish_sim.dynamics import (QUASI_STATIC_FREQUENCY_RATIO, DynamicFin, DynamicParameters,
-                               natural_frequency)
-from fish_sim.model import SMALL_DEFLECTION_LIMIT, FinParameters, fin_state, plate_force
+from fish_sim.physics.dynamic_fin import (QUASI_STATIC_FREQUENCY_RATIO, DynamicFin,
+                                          DynamicParameters, natural_frequency)
+from fish_sim.physics.fin import SMALL_DEFLECTION_LIMIT, FinParameters, fin_state, plate_force
 from fish_sim.physics.hull import HullParameters
 from fish_sim.physics.motion import check_joint_model
 from fish_sim.physics.swimmer import FreeSwimmer
@@ -461,7 +461,7 @@ class SimNode(Node):
         wrench = WrenchStamped()
         wrench.header.stamp = command.stamp
         wrench.header.frame_id = self._frame_id  # origin at the peduncle joint
-        # The water's force on the fin, N*n_f (model.plate_force): force.x = F_T (eq. 9), its
+        # The water's force on the fin, N*n_f (fin.plate_force): force.x = F_T (eq. 9), its
         # component along e_theta is F_D (eq. 5); its moment about the joint r*F_D [N*m], +z.
         force = wrench.wrench.force
         force.x, force.y = plate_force(state.normal_force, state.alpha)

@@ -34,9 +34,10 @@ import numpy as np
 
 from fish_sim.analysis.cycles import DYNAMIC_STEADY_TOLERANCE
 from fish_sim.analysis.loader import DYNAMIC, QUASI_STATIC
-from fish_sim.dynamics import (DYNAMIC_FIELDS, FIN_FIELDS, QUASI_STATIC_FREQUENCY_RATIO,
-                               DynamicParameters, frequency_validity, natural_frequency)
 from fish_sim.errors import FishSimError
+from fish_sim.physics.dynamic_fin import (DYNAMIC_FIELDS, FIN_FIELDS,
+                                          QUASI_STATIC_FREQUENCY_RATIO, DynamicParameters,
+                                          frequency_validity, natural_frequency)
 
 #: Table 1's ranges: the default grid.
 DEFAULT_GRID = {
@@ -318,8 +319,8 @@ def _case_result(case: Case, analysis, settle_s: float, wanted: int) -> dict:
 
 def offline_results(cases: list[Case], samples_per_cycle: int) -> list[dict]:
     """The same grid through the vectorised models, no ROS, exact eq. (1): one cycle per case
-    (quasi_static: fish_sim.model), or the periodic steady state's last cycle (dynamic:
-    fish_sim.dynamics.simulate_dynamic)."""
+    (quasi_static: fish_sim.physics.fin), or the periodic steady state's last cycle (dynamic:
+    fish_sim.physics.dynamic_fin.simulate_dynamic)."""
     results = []
     for model, run in ((QUASI_STATIC, _offline_quasi_static), (DYNAMIC, _offline_dynamic)):
         chosen = [case for case in cases if case.joint_model == model]
@@ -342,7 +343,7 @@ def offline_results(cases: list[Case], samples_per_cycle: int) -> list[dict]:
 
 
 def _offline_quasi_static(params: dict, drive: tuple, samples_per_cycle: int) -> list[dict]:
-    from fish_sim.model import cycle_statistics, simulate_cycles
+    from fish_sim.physics.fin import cycle_statistics, simulate_cycles
 
     fin = {n: v for n, v in params.items() if n in FIN_FIELDS}  # eq. (8) has no C_a, zeta
     _, _, state = simulate_cycles(fin, *drive, samples_per_cycle=samples_per_cycle)
@@ -356,7 +357,7 @@ def _offline_quasi_static(params: dict, drive: tuple, samples_per_cycle: int) ->
 
 
 def _offline_dynamic(params: dict, drive: tuple, samples_per_cycle: int) -> list[dict]:
-    from fish_sim.dynamics import simulate_dynamic
+    from fish_sim.physics.dynamic_fin import simulate_dynamic
 
     simulation = simulate_dynamic(params, *drive, samples_per_cycle=samples_per_cycle)
     stats = simulation.statistics

@@ -20,8 +20,8 @@ from fish_sim.analysis import analyze_recording, load_recording, write_outputs
 from fish_sim.analysis.cycles import COLUMNS
 from fish_sim.analysis.loader import Recording
 from fish_sim.errors import FishSimError
-from fish_sim.model import (SMALL_DEFLECTION_LIMIT, FinParameters, cycle_statistics, fin_response,
-                            peduncle_kinematics, simulate_cycles)
+from fish_sim.physics.fin import (SMALL_DEFLECTION_LIMIT, FinParameters, cycle_statistics,
+                                  fin_response, peduncle_kinematics, simulate_cycles)
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 JOINT_STATE = 'sensor_msgs/msg/JointState'

@@ -14,7 +14,7 @@ from trajectory_msgs.msg import JointTrajectory
 from fish_sim import cli
 from fish_sim.bag.player_node import Player, PlayOptions, open_bag
 from fish_sim.bag.writer import BagWriter
-from fish_sim.model import FinParameters, fin_state, plate_force
+from fish_sim.physics.fin import FinParameters, fin_state, plate_force
 from ros_harness import RosHarness
 from test_bag_record import (PROJECT_TOPICS, plain, read_bag, start_recorder,
                              wait_for_live_count)

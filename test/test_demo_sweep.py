@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from fish_sim.lockstep import _ros_value
-from fish_sim.model import FinParameters, cycle_statistics, simulate_cycles
+from fish_sim.physics.fin import FinParameters, cycle_statistics, simulate_cycles
 from helpers import (FISHSIM, assert_png, assert_user_error, finished_small_sweep, fishsim,
                      read_csv)
 

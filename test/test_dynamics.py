@@ -1,4 +1,4 @@
-"""Tests of the dynamic fin-joint model (fish_sim.dynamics), without ROS."""
+"""Tests of the dynamic fin-joint model (fish_sim.physics.dynamic_fin), without ROS."""
 from __future__ import annotations
 
 import math
@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from fish_sim.dynamics import (
+from fish_sim.physics.dynamic_fin import (
     QUASI_STATIC_FREQUENCY_RATIO,
     DynamicFin,
     DynamicParameters,
@@ -17,7 +17,7 @@ from fish_sim.dynamics import (
     quasi_static_multiple_roots,
     simulate_dynamic,
 )
-from fish_sim.model import FinParameters, fin_response, fin_state, peduncle_kinematics
+from fish_sim.physics.fin import FinParameters, fin_response, fin_state, peduncle_kinematics
 
 OUTPUT_FIELDS = ('phi', 'phi_dot', 'alpha', 'velocity', 'resistance', 'thrust', 'power',
                  'damper_power', 'joint_torque', 'drive_torque')
@@ -119,7 +119,7 @@ def test_driven_error_falls_with_substep():
 
 def test_quasi_static_limit():
     """C_a = 0, no fin-rate term, inertia scale s -> 0 (J and c_j -> 0): the periodic response
-    approaches fish_sim.model's eq. (8) for the same (scaled) fin mass, monotonically."""
+    approaches fish_sim.physics.fin's eq. (8) for the same (scaled) fin mass, monotonically."""
     amplitude, frequency, stiffness = math.pi / 9, 1.0, 0.1
     samples = 1000
     phi_errors, thrust_errors = [], []
@@ -281,7 +281,7 @@ def test_quasi_static_fold_and_multiple_roots():
     assert roots.tolist() == [True, True, False, False, False]
     assert np.all(fold[roots])
     assert fold.tolist() == [True, True, True, False, False]
-    # model.py's solver stays finite and takes the root of smallest |phi| where it folds
+    # fin.py's solver stays finite and takes the root of smallest |phi| where it folds
     t = np.linspace(0.0, 0.5, 1001)
     state = fin_response(FinParameters(joint_stiffness=0.02),
                          *peduncle_kinematics(t, amplitude, frequency))

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from fish_sim.model import FinParameters, fin_response, peduncle_kinematics
+from fish_sim.physics.fin import FinParameters, fin_response, peduncle_kinematics
 from fish_sim.physics import (BodyState, FreeSwimmer, HullParameters, check_joint_model,
                               held_still, lamb_coefficients, simulate_free, steady_free)
 from fish_sim.physics.motion import (Drive, evaluate, fin_load, kinetic_energy, rk4_step,
@@ -179,7 +179,7 @@ def test_dynamic_joint_model_is_refused_in_free_mode():
 
 def test_held_still_is_the_tethered_paper_sample_by_sample():
     """u = v = w = 0 and no acceleration: v_eff = r*theta_dot and every output is
-    fish_sim.model.fin_response's, tau_drive = -r*(F_m + F_D)."""
+    fish_sim.physics.fin.fin_response's, tau_drive = -r*(F_m + F_D)."""
     hull = HullParameters()
     t = np.arange(200) / 200.0
     theta, theta_dot, theta_ddot = peduncle_kinematics(t, FIG6['amplitude'], 1.0, 0.05)

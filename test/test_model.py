@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from fish_sim import model
-from fish_sim.model import (
+from fish_sim.physics import fin as model
+from fish_sim.physics.fin import (
     SMALL_DEFLECTION_LIMIT,
     DeflectionError,
     FinParameters,

@@ -13,7 +13,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from fish_sim.model import FinParameters, fin_state, peduncle_kinematics, plate_force
+from fish_sim.physics.fin import FinParameters, fin_state, peduncle_kinematics, plate_force
 
 REL = 1e-9
 A_DEFAULT = math.pi / 9  # [rad]

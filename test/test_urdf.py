@@ -11,9 +11,9 @@ import pytest
 import setuptools
 
 from fish_controller.controller_node import KNOBS
-from fish_sim.model import (SMALL_DEFLECTION_LIMIT, FinParameters, fin_response,
-                            peduncle_kinematics)
 from fish_sim.physics import HullParameters
+from fish_sim.physics.fin import (SMALL_DEFLECTION_LIMIT, FinParameters, fin_response,
+                                  peduncle_kinematics)
 from fish_sim.sim_node import (HULL_PARAMETERS, MODEL_PARAMETERS, NAME_PARAMETERS,
                                ODOM_FRAME_PARAMETERS)
 from fish_sim.sweep import DEFAULT_GRID

@@ -11,10 +11,10 @@ from fish_sim.analysis.parameters import UNKNOWN
 from fish_sim.analysis.swimming import (BODY_PARAMETERS, SWIMMING_COLUMNS,
                                         SWIMMING_PARAMETER_COLUMNS, aggregate_swimming,
                                         swimming_columns)
-from fish_sim.dynamics import (DYNAMIC_FIELDS, FIN_FIELDS, QUASI_STATIC_FREQUENCY_RATIO,
-                               frequency_validity)
 from fish_sim.errors import FishSimError
-from fish_sim.model import SMALL_DEFLECTION_LIMIT
+from fish_sim.physics.dynamic_fin import (DYNAMIC_FIELDS, FIN_FIELDS,
+                                          QUASI_STATIC_FREQUENCY_RATIO, frequency_validity)
+from fish_sim.physics.fin import SMALL_DEFLECTION_LIMIT
 
 #: Controller knobs that fish_controller/oscillator.py ramps over one period of the faster of
 #: the old and new frequency after a change; reported as param_<name>.

@@ -395,7 +395,7 @@ def model_power(t: np.ndarray, parameters: dict[str, list[ParameterChange]],
         and the joint damper takes P_c = c_j*phi_dot^2 (c_j: DynamicParameters.joint_damping,
         needs every sim_node model parameter). A parameter not in force makes them nan.
     """
-    from fish_sim.dynamics import DynamicParameters
+    from fish_sim.physics.dynamic_fin import DynamicParameters
 
     models = values_at(parameters.get('joint_model', []), t, UNKNOWN)
     dynamic = models == DYNAMIC

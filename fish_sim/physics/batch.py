@@ -15,7 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from fish_sim.model import FinParameters
+from fish_sim.physics.fin import FinParameters
 from fish_sim.physics.hull import HullParameters
 from fish_sim.physics.motion import BodyState, Drive, evaluate, rk4_step, swim_constants
 

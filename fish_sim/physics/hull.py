@@ -28,7 +28,7 @@ import math
 import numbers
 from dataclasses import dataclass, field, fields, replace
 
-from fish_sim.model import FinParameters
+from fish_sim.physics.fin import FinParameters
 
 #: Below this eccentricity alpha0 and beta0 come from their series in e^2: the closed forms
 #: lose ~eps/e^2 to cancellation (atanh(e) - e = e^3/3 + ...), the series is exact to rounding.

@@ -36,7 +36,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from fish_sim.model import FinParameters, _solve_deflection_vector, solve_deflection
+from fish_sim.physics.fin import FinParameters, _solve_deflection_vector, solve_deflection
 from fish_sim.physics.hull import HullParameters, hull_drag
 
 #: The body_model free supports this fin-joint model only (see `check_joint_model`).
@@ -119,8 +119,8 @@ def sin_cos(angle) -> tuple:
 
 
 def _deflection(beta, gamma):
-    """Eq. (8)'s root by fish_sim.model's solver: (phi [rad], multiple_roots); floats by
-    `solve_deflection`, arrays by its vectorised twin (private to fish_sim.model)."""
+    """Eq. (8)'s root by fish_sim.physics.fin's solver: (phi [rad], multiple_roots); floats by
+    `solve_deflection`, arrays by its vectorised twin (private to fish_sim.physics.fin)."""
     if isinstance(beta, float) and isinstance(gamma, float):
         return solve_deflection(beta, gamma)
     beta, gamma = np.broadcast_arrays(np.asarray(beta, dtype=float), gamma)

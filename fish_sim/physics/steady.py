@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from fish_sim.model import FinParameters
+from fish_sim.physics.fin import FinParameters
 from fish_sim.physics.batch import (FreeSwimResult, _check_count, _cycle, _drive_arrays,
                                     _Drive, _integrate, _rates_function, _result, _statistics)
 from fish_sim.physics.hull import HullParameters

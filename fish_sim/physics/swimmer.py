@@ -1,8 +1,9 @@
 """FreeSwimmer: model S1 advanced command by command (the per-message path of sim_node).
 
 Pure Python and numpy (no rclpy). Between two commands the peduncle follows the quintic Hermite
-interpolant of their theta, theta_dot, theta_ddot (the one fish_sim.dynamics' DynamicFin uses),
-and the body's state (u, v, w, x, y, psi) is integrated by classical RK4 with n equal sub-steps:
+interpolant of their theta, theta_dot, theta_ddot (the one DynamicFin of
+fish_sim.physics.dynamic_fin uses), and the body's state (u, v, w, x, y, psi) is integrated by
+classical RK4 with n equal sub-steps:
     n = ceil(dt / min(MAX_SUBSTEP, RATE_FACTOR/lambda))
 lambda [1/s] bounds the fastest rate of the linearised body: the fin's drag damps sway and yaw
 at 2c|v_eff|*(1/m22 + R^2/J_h) (R = L/2 + r, the fin centre's largest distance from the
@@ -15,8 +16,8 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from fish_sim.dynamics import DynamicParameters, _quintic_hermite
-from fish_sim.model import SMALL_DEFLECTION_LIMIT, DeflectionError, FinParameters
+from fish_sim.physics.dynamic_fin import DynamicParameters, _quintic_hermite
+from fish_sim.physics.fin import SMALL_DEFLECTION_LIMIT, DeflectionError, FinParameters
 from fish_sim.physics.hull import HullParameters
 from fish_sim.physics.motion import (BodyState, Drive, Evaluation, SwimConstants,
                                      deflection_rate, evaluate, rk4_step, swim_constants)
@@ -47,13 +48,13 @@ class SwimSample(NamedTuple):
     v_eff: float  # fin centre's velocity relative to the water along e_theta [m/s]
     thrust: float  # F_T = F_h . x_hat [N], eq. (9)
     resistance: float  # F_D = F_h . e_theta [N], eq. (5)
-    normal_force: float  # N [N], F_h = N*n_f (fish_sim.model.plate_force(N, alpha))
+    normal_force: float  # N [N], F_h = N*n_f (fish_sim.physics.fin.plate_force(N, alpha))
     drive_torque: float  # tau_drive = -r*(F_h - m*a_f) . e_theta [N*m] about +z
     joint_torque: float  # T_k [N*m], eq. (7)
     power: float  # tau_drive*theta_dot [W], the drive's power
     fin_dissipation: float  # -F_h . V_f [W]
     hull_dissipation: float  # -(X_h*u + Y_h*v + N_h*w) [W]
-    large_deflection: bool  # |phi| > fish_sim.model.SMALL_DEFLECTION_LIMIT
+    large_deflection: bool  # |phi| > fish_sim.physics.fin.SMALL_DEFLECTION_LIMIT
     multiple_roots: bool  # eq. (8) had several roots (the smallest |phi| is taken)
 
 

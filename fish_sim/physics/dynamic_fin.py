@@ -1,9 +1,9 @@
 """Dynamic fin-joint model (msg_docs/dynamics.md): added mass, inertia, damping and fin rate."""
 from __future__ import annotations
 
-# Pure Python and numpy, no rclpy. Conventions as fish_sim.model (msg_docs/reference.md, REP-103):
-# SI units; theta, phi about +z; v_rel and F_D signed along e_theta (direction of increasing
-# theta); F_T along the body axis, + forward.
+# Pure Python and numpy, no rclpy. Conventions as fish_sim.physics.fin (msg_docs/reference.md,
+# REP-103): SI units; theta, phi about +z; v_rel and F_D signed along e_theta (direction of
+# increasing theta); F_T along the body axis, + forward.
 #
 # The joint equation (msg_docs/dynamics.md "Model"), a damped oscillator driven by drag and by the
 # peduncle's motion:
@@ -23,7 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from fish_sim.model import SMALL_DEFLECTION_LIMIT, FinParameters, simulate_cycles
+from fish_sim.physics.fin import SMALL_DEFLECTION_LIMIT, FinParameters, simulate_cycles
 
 #: f/f_n above which the quasi-static balance (eq. 8) is not trusted. For harmonic motion at f
 #: the neglected joint inertia J*phi_ddot is (f/f_n)^2 of the spring torque k*phi: 25 % at 0.5,
@@ -176,7 +176,7 @@ def quasi_static_fold_possible(params: FinParameters | DynamicParameters | dict,
 
 def quasi_static_multiple_roots(params: FinParameters | DynamicParameters | dict, amplitude,
                                 frequency, neutral_angle=0.0, samples_per_cycle: int = 2000):
-    """Whether eq. (8) has several roots at some sample of the cycle (fish_sim.model's solver
+    """Whether eq. (8) has several roots at some sample of the cycle (fish_sim.physics.fin's solver
     flags each sample and takes the root of smallest |phi|). Broadcasts like simulate_cycles."""
     values = _parameter_values(params)
     fin = {name: values[name] for name in FIN_FIELDS}
@@ -268,7 +268,7 @@ class DynamicState(NamedTuple):
     large_deflection: bool  # |phi| > SMALL_DEFLECTION_LIMIT
     frequency_ratio_exceeded: bool  # f/f_n > QUASI_STATIC_FREQUENCY_RATIO (f known)
     steady: bool  # periodic steady state reached (batch: per case; stepper: last two cycles)
-    #: N = -c*v_rel*|v_rel| [N], the water's force along the plate normal (model.plate_force)
+    #: N = -c*v_rel*|v_rel| [N], the water's force along the plate normal (fin.plate_force)
     normal_force: float
 
 
@@ -555,7 +555,7 @@ def _drive_torque(hinge_inertia, inertia, first_moment_arm, lever_arm, cos_phi, 
               - r*F_D
     Its cycle mean times theta_dot is P_D + P_c - mean(F_D*(b/2)*(1 - cos(phi))*phi_dot): the
     drag's torque on the joint carries the paper's cos(phi), v_rel does not (an O(phi^2) term).
-    In the quasi-static limit (no mass) it is model.py's -r*F_D.
+    In the quasi-static limit (no mass) it is fin.py's -r*F_D.
     """
     return (hinge_inertia * theta_ddot + inertia * (theta_ddot + phi_ddot)
             + first_moment_arm * (cos_phi * (2.0 * theta_ddot + phi_ddot)
