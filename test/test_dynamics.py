@@ -15,6 +15,7 @@ from fish_sim.physics.dynamic_fin import (
     natural_frequency,
     quasi_static_fold_possible,
     quasi_static_multiple_roots,
+    quintic_hermite,
     simulate_dynamic,
 )
 from fish_sim.physics.fin import FinParameters, fin_response, fin_state, peduncle_kinematics
@@ -343,3 +344,22 @@ def test_stepper_rejects_bad_samples_and_keeps_state():
     fresh.reset(0.01, -0.2)
     assert fin.step(0.001, 0.0, 1.0, 0.0, 0.001, 1.0, 0.0) == fresh.step(
         0.001, 0.0, 1.0, 0.0, 0.001, 1.0, 0.0)
+
+
+def test_quintic_hermite_matches_both_samples_and_is_exact_for_quintics():
+    """theta(s) = theta0 + v0*s + a0*s^2 + c3*s^3 + c4*s^4 + c5*s^5 (s = tau/dt) takes theta,
+    theta_dot = theta'(s)/dt and theta_ddot = theta''(s)/dt^2 of both samples, and reproduces a
+    quintic drive exactly."""
+    def drive(t):  # a quintic [rad] and its derivatives
+        return (0.1 + 0.2 * t - 0.3 * t ** 2 + 0.5 * t ** 3 - 0.7 * t ** 4 + 0.4 * t ** 5,
+                0.2 - 0.6 * t + 1.5 * t ** 2 - 2.8 * t ** 3 + 2.0 * t ** 4,
+                -0.6 + 3.0 * t - 8.4 * t ** 2 + 8.0 * t ** 3)
+
+    t0, dt = 0.3, 0.05
+    theta0 = drive(t0)[0]
+    v0, a0, c3, c4, c5 = quintic_hermite(dt, *drive(t0), *drive(t0 + dt))
+    for s in (0.0, 0.25, 0.5, 1.0):
+        theta = theta0 + v0 * s + a0 * s ** 2 + c3 * s ** 3 + c4 * s ** 4 + c5 * s ** 5
+        rate = (v0 + 2 * a0 * s + 3 * c3 * s ** 2 + 4 * c4 * s ** 3 + 5 * c5 * s ** 4) / dt
+        acceleration = (2 * a0 + 6 * c3 * s + 12 * c4 * s ** 2 + 20 * c5 * s ** 3) / dt ** 2
+        assert (theta, rate, acceleration) == pytest.approx(drive(t0 + s * dt), abs=1e-12)

@@ -275,12 +275,22 @@ class DynamicState(NamedTuple):
 # --- the per-sample path (pure math) ------------------------------------------------------------
 
 
-def _quintic_hermite(dt: float, theta0: float, theta_dot0: float, theta_ddot0: float,
-                     theta1: float, theta_dot1: float, theta_ddot1: float):
-    """Coefficients (in s = tau/dt) of the quintic matching theta, theta_dot, theta_ddot at both
-    samples. Exact for polynomial drives of degree <= 5. For eq. (1) the truncation errors are
+def quintic_hermite(dt: float, theta0: float, theta_dot0: float, theta_ddot0: float,
+                    theta1: float, theta_dot1: float, theta_ddot1: float):
+    """The drive between two command samples dt [s] apart: the quintic in s = tau/dt (tau [s]
+    from sample 0, s in [0, 1]) matching theta [rad], theta_dot [rad/s] and theta_ddot
+    [rad/s^2] at both samples.
+
+    Returns (v0, a0, c3, c4, c5) [rad] with
+        theta(s) = theta0 + v0*s + a0*s^2 + c3*s^3 + c4*s^4 + c5*s^5,
+    v0 = theta_dot0*dt and a0 = theta_ddot0*dt^2/2; so theta_dot = (d theta/ds)/dt and
+    theta_ddot = (d^2 theta/ds^2)/dt^2. Used by DynamicFin and FreeSwimmer (physics.swimmer)
+    to drive their ODEs between commands.
+
+    Exact for polynomial drives of degree <= 5. For eq. (1) the truncation errors are
     O((omega*dt)^5) in theta_dot and O((omega*dt)^4) in theta_ddot, relative; measured at 1 kHz
-    (f = 1 Hz): 2e-14 and 8e-12 (rounding), at 200 Hz (f = 2 Hz): 4e-11 and 5e-9."""
+    (f = 1 Hz): 2e-14 and 8e-12 (rounding), at 200 Hz (f = 2 Hz): 4e-11 and 5e-9.
+    """
     v0, v1 = theta_dot0 * dt, theta_dot1 * dt
     a0, a1 = theta_ddot0 * dt * dt, theta_ddot1 * dt * dt
     rise = theta1 - theta0
@@ -327,7 +337,7 @@ class DynamicFin:
 
     Between two command samples the drive is the quintic Hermite interpolant of the samples'
     theta, theta_dot, theta_ddot (a command stream of eq. (1) drives the ODE as eq. (1) itself
-    would, to ~1e-11: see `_quintic_hermite`); the ODE is integrated by fixed-step RK4 with
+    would, to ~1e-11: see `quintic_hermite`); the ODE is integrated by fixed-step RK4 with
     n = ceil(dt / min(1/(64*f_n), 0.5*J/c_h)) equal sub-steps.
 
     Use: `reset(phi, phi_dot)` at the first command (e.g. phi of the quasi-static fin_state),
@@ -421,8 +431,8 @@ class DynamicFin:
             raise ValueError(f'dt must be finite and > 0 s, got {dt!r}')
         _check_samples(theta0=theta0, theta_dot0=theta_dot0, theta_ddot0=theta_ddot0,
                        theta1=theta1, theta_dot1=theta_dot1, theta_ddot1=theta_ddot1)
-        polynomial = _quintic_hermite(dt, theta0, theta_dot0, theta_ddot0,
-                                      theta1, theta_dot1, theta_ddot1)
+        polynomial = quintic_hermite(dt, theta0, theta_dot0, theta_ddot0,
+                                     theta1, theta_dot1, theta_ddot1)
         v0, a0, c3, c4, c5 = polynomial
         inverse_dt = 1.0 / dt
         c = self._c

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from fish_sim.physics.dynamic_fin import DynamicParameters, _quintic_hermite
+from fish_sim.physics.dynamic_fin import DynamicParameters, quintic_hermite
 from fish_sim.physics.fin import SMALL_DEFLECTION_LIMIT, DeflectionError, FinParameters
 from fish_sim.physics.hull import HullParameters
 from fish_sim.physics.motion import (BodyState, Drive, Evaluation, SwimConstants,
@@ -72,7 +72,7 @@ class _Interpolant:
 
     def __init__(self, dt: float, start: Drive, end: Drive) -> None:
         self.dt, self.start, self.end = dt, start, end
-        self.coefficients = _quintic_hermite(dt, *start, *end)  # (v0, a0/2, c3, c4, c5)
+        self.coefficients = quintic_hermite(dt, *start, *end)  # (v0, a0/2, c3, c4, c5)
 
     def at(self, s: float) -> Drive:
         """theta, theta_dot, theta_ddot at s; the commands themselves at s = 0 and 1."""
