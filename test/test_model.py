@@ -6,7 +6,6 @@ import math
 import numpy as np
 import pytest
 
-from fish_sim.physics import fin as model
 from fish_sim.physics.fin import (
     SMALL_DEFLECTION_LIMIT,
     DeflectionError,
@@ -18,6 +17,7 @@ from fish_sim.physics.fin import (
     plate_force,
     simulate_cycles,
     solve_deflection,
+    solve_deflection_array,
 )
 
 TABLE1_AMPLITUDES = np.linspace(math.pi / 18, 2 * math.pi / 9, 5)  # [rad]
@@ -408,30 +408,37 @@ def test_fin_response_rejects_non_number_samples():
         fin_response(FinParameters(), 0.0, 'fast', 0.0)
 
 
-def test_vector_solver_equals_scalar_solver_on_hard_inputs(monkeypatch):
-    """|gamma| just below 1 (g' nearly vanishes: plain Newton stalls and the safeguarded solver
-    takes over) and strongly folded eq. (8) (|gamma| up to 30, many pieces): the vectorised
-    solver returns the scalar solver's phi to 1e-12 and the same multiple-roots flag."""
-    fallbacks = []
-    safeguarded = model._safeguarded_newton_vector
-
-    def counting(*args):
-        fallbacks.append(args[0].size)
-        return safeguarded(*args)
-
-    monkeypatch.setattr(model, '_safeguarded_newton_vector', counting)
+def test_array_solver_equals_scalar_solver_on_hard_inputs():
+    """|gamma| just below 1 (g' nearly vanishes: Newton's steps leave the bracket and bisect) and
+    strongly folded eq. (8) (|gamma| up to 30, many pieces): solve_deflection_array returns
+    solve_deflection's phi to 1e-12 and the same multiple-roots flag."""
     near_one = np.concatenate([sign * (1.0 - 10.0 ** -np.arange(1, 13)) for sign in (1, -1)])
     folded = np.concatenate((np.linspace(1.0, 30.0, 30), -np.linspace(1.0, 30.0, 30)))
     for gammas, betas in ((near_one, np.linspace(-3.0, 3.0, 301)),
                           (folded, np.linspace(-20.0, 20.0, 81))):
         beta, gamma = np.meshgrid(betas, gammas)
-        phi, multiple = model._solve_deflection_vector(beta, gamma)
+        phi, multiple = solve_deflection_array(beta, gamma)
+        assert phi.shape == multiple.shape == beta.shape
         for index in np.ndindex(beta.shape):
             expected = solve_deflection(float(beta[index]), float(gamma[index]))
             assert phi[index] == pytest.approx(expected[0], abs=1e-12), index
             assert multiple[index] == expected[1], index
         assert np.any(multiple) == (gammas is folded)
-    assert fallbacks  # the safeguarded path did run
+
+
+def test_array_solver_broadcasts_and_rejects_non_finite_inputs():
+    """beta and gamma broadcast; an empty bracket gives phi = beta exactly, as the scalar; a
+    non-finite input raises DeflectionError."""
+    phi, multiple = solve_deflection_array(np.array([0.3, -0.2, 0.0]), 0.5)
+    for value, flag, beta in zip(phi, multiple, (0.3, -0.2, 0.0)):
+        assert (value, flag) == pytest.approx(solve_deflection(beta, 0.5), abs=1e-15)
+    phi, multiple = solve_deflection_array([[0.3], [1.0]], [0.0, 1e-30])
+    np.testing.assert_array_equal(phi, [[0.3, 0.3], [1.0, 1.0]])
+    assert not np.any(multiple)
+    with pytest.raises(DeflectionError, match='finite'):
+        solve_deflection_array([0.0, math.nan], 1.0)
+    with pytest.raises(DeflectionError, match='finite'):
+        solve_deflection_array(0.0, [0.5, math.inf])
 
 
 @pytest.mark.parametrize('neutral_angle', [0.0, 0.5])

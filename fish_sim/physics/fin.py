@@ -14,9 +14,13 @@ The paper's Table 1 prints k in rad/(N*m); eq. (8) phi = T_k/k and the text ("wh
 the same resistance moment leads a bigger deflection") only make sense for a stiffness, so k is
 in N*m/rad here.
 
-Two entry points that agree to 1e-12:
-- `fin_state` for one sample, pure `math` (a node callback: a few microseconds);
+Eqs. (2)-(9) are written once (`_fin_equations`), for floats with `math` and for arrays with
+numpy. Two entry points, which agree to 1e-12:
+- `fin_state` for one sample (a node callback: a few microseconds; numpy on scalars would cost
+  tens);
 - `fin_response` for numpy arrays of samples and parameters (time series and grids).
+Eq. (8) has one solver, in two forms for the same reason: `solve_deflection` (floats) and
+`solve_deflection_array` (arrays).
 """
 from __future__ import annotations
 
@@ -39,13 +43,8 @@ PHI_TOLERANCE = 1e-12
 #: need ~60 steps for a 4 rad bracket. 200 is a hard ceiling that is never reached in practice.
 MAX_ITERATIONS = 200
 
-#: Plain (unsafeguarded) Newton steps tried on all samples at once before the safeguarded
-#: solver takes over the few that have not converged (|gamma| close to 1, where g' nearly
-#: vanishes); 2-4 steps are typical.
-PLAIN_NEWTON_STEPS = 8
-
-#: Samples solved together: a block's working arrays stay in the CPU cache (the folded solver
-#: holds ~10 arrays of (block, pieces)): about twice as fast as whole 1e6-sample arrays here.
+#: Samples solved together by `solve_deflection_array`: a block's working arrays (the folded
+#: branch holds ~10 of (block, pieces)) stay in the CPU cache.
 BLOCK_SAMPLES = 8192
 
 
@@ -57,8 +56,7 @@ class DeflectionError(ArithmeticError):
 class FinParameters:
     """Geometry, fluid and joint of the fin (Table 1 defaults, k of the paper's Figs. 6-8).
 
-    Every field must be a finite number > 0 (ValueError naming it otherwise). The derived values
-    of eqs. (2)-(8) are computed once, here, for the per-message path.
+    Every field must be a finite number > 0 (ValueError naming it otherwise).
     """
 
     peduncle_length: float = 0.1  # l [m]
@@ -76,21 +74,16 @@ class FinParameters:
                 raise ValueError(f'{field.name} must be a number, got {value!r}')
             if not math.isfinite(value) or value <= 0.0:
                 raise ValueError(f'{field.name} must be finite and > 0, got {value!r}')
-        # Derived values, computed once: fin_state runs per message and reads them every call.
-        lever_arm = self.peduncle_length + 0.5 * self.fin_length  # r = l + b/2 [m]
-        half_chord = 0.5 * self.fin_length  # b/2 [m]
-        object.__setattr__(self, '_lever_arm', lever_arm)
-        object.__setattr__(self, '_half_chord', half_chord)
-        # c = C_D*rho*S/2 [kg/m], S = b*h
-        object.__setattr__(self, '_drag_factor', 0.5 * self.drag_coefficient * self.water_density
-                           * (self.fin_length * self.fin_height))
-        object.__setattr__(self, '_mass_lever', self.fin_mass * lever_arm)  # m*r [kg*m]
-        object.__setattr__(self, '_compliance', half_chord / self.joint_stiffness)  # b/2k [rad/N]
 
     @property
     def lever_arm(self) -> float:
         """r = l + b/2 [m]: joint axis to fin centre; eq. (2) neglects the fin's rotation."""
-        return self._lever_arm
+        return self.peduncle_length + 0.5 * self.fin_length
+
+    @property
+    def half_chord(self) -> float:
+        """b/2 [m]: lever of the fin's load about the fin joint (eq. 7)."""
+        return 0.5 * self.fin_length
 
     @property
     def fin_area(self) -> float:
@@ -100,7 +93,7 @@ class FinParameters:
     @property
     def drag_factor(self) -> float:
         """c = C_D*rho*S/2 [kg/m], so that |F_D| = c*v^2*cos(phi) (eq. 5)."""
-        return self._drag_factor
+        return 0.5 * self.drag_coefficient * self.water_density * self.fin_area
 
 
 class FinState(NamedTuple):
@@ -156,17 +149,18 @@ def peduncle_kinematics(t, amplitude, frequency, neutral_angle=0.0):
 #     k*phi = (b/2)*(F_m + F_D*cos(phi))  <=>  g(phi) = phi - beta + gamma*cos(phi)^2 = 0
 # with beta = (b/2k)*F_m [rad] and gamma = (b/2k)*c*v*|v| [rad]. Since cos^2 is in [0, 1], every
 # root lies between beta - gamma and beta, and g changes sign across that interval
-# (g(beta) = gamma*cos^2(beta), g(beta - gamma) = -gamma*sin^2(beta - gamma)): a bracket always
-# exists. g' = 1 - gamma*sin(2*phi) > 0 when |gamma| < 1, so the root is then unique. For
-# |gamma| >= 1 (soft joint, fast fin) g can fold and have up to several roots: we split the
-# bracket at the critical points of g (sin(2*phi) = 1/gamma) into monotone pieces, find every
-# root and take the one of smallest |phi| — the small-deformation branch the paper's model
-# assumes, continuous with the stiff-joint limit — and flag the sample.
-
-
-def _residual(phi: float, beta: float, gamma: float) -> float:
-    cos_phi = math.cos(phi)
-    return phi - beta + gamma * cos_phi * cos_phi
+# (g(beta) = gamma*cos^2(beta), g(beta - gamma) = -gamma*sin^2(beta - gamma)): a bracket
+# [lo, hi] always exists, with g(lo) <= 0 <= g(hi). g' = 1 - gamma*sin(2*phi) > 0 when
+# |gamma| < 1, so the root is then unique: safeguarded Newton on the bracket, started one
+# fixed-point step from phi = beta (close to the root: two or three steps reach 1e-12). For
+# |gamma| >= 1 (soft joint, fast fin) g can fold and have several roots: the bracket is split
+# at the critical points of g (sin(2*phi) = 1/gamma) into monotone pieces, the same Newton finds
+# the root of every piece where g changes sign (started at the piece's middle), and the root of
+# smallest |phi| is taken — the small-deformation branch the paper's model assumes, continuous
+# with the stiff-joint limit — and the sample flagged.
+#
+# `solve_deflection` does this for floats with `math`, `solve_deflection_array` for arrays with
+# numpy (the same steps, the same starts and tolerances: they agree to ~1e-16).
 
 
 def _monotone_root(lo: float, hi: float, lo_negative: bool, beta: float, gamma: float,
@@ -182,7 +176,7 @@ def _monotone_root(lo: float, hi: float, lo_negative: bool, beta: float, gamma: 
             lo = phi
         else:
             hi = phi
-        slope = 1.0 - 2.0 * gamma * math.sin(phi) * cos_phi
+        slope = 1.0 - 2.0 * gamma * math.sin(phi) * cos_phi  # g' [-]
         step = g / slope if slope != 0.0 else math.inf
         if abs(step) < PHI_TOLERANCE:  # converged on a Newton step: the error is ~step^2
             return phi - step
@@ -196,7 +190,7 @@ def _monotone_root(lo: float, hi: float, lo_negative: bool, beta: float, gamma: 
 
 
 def _critical_points(lo: float, hi: float, gamma: float) -> list[float]:
-    """Points in (lo, hi) where g' = 1 - gamma*sin(2*phi) = 0 (needs |gamma| >= 1)."""
+    """Points in (lo, hi) where g' = 1 - gamma*sin(2*phi) = 0 (needs |gamma| >= 1), sorted."""
     base = 0.5 * math.asin(1.0 / gamma)
     points = []
     for first in (base, 0.5 * math.pi - base):
@@ -209,55 +203,25 @@ def _critical_points(lo: float, hi: float, gamma: float) -> list[float]:
     return sorted(points)
 
 
-def _increasing_root(beta: float, gamma: float) -> float:
-    """The unique root when |gamma| < 1 (g' >= 1 - |gamma| > 0), on the bracket
-    [min(beta, beta - gamma), max(beta, beta - gamma)] where g(lo) < 0 < g(hi).
-
-    The same safeguarded Newton as `_monotone_root`, unrolled for the common case of a
-    per-message call. One fixed-point step from phi = beta starts it inside the bracket, close to
-    the root: two or three Newton steps then reach 1e-12.
-    """
-    if gamma > 0.0:
-        lo, hi = beta - gamma, beta
-    else:
-        lo, hi = beta, beta - gamma
-    cos_phi = math.cos(beta)
-    phi = beta - gamma * cos_phi * cos_phi
-    for _ in range(MAX_ITERATIONS):
-        cos_phi = math.cos(phi)
-        g = phi - beta + gamma * cos_phi * cos_phi
-        if g < 0.0:
-            lo = phi
-        elif g > 0.0:
-            hi = phi
-        else:
-            return phi
-        step = g / (1.0 - 2.0 * gamma * math.sin(phi) * cos_phi)  # slope >= 1 - |gamma| > 0
-        if abs(step) < PHI_TOLERANCE:  # converged on a Newton step: the error is ~step^2
-            return phi - step
-        candidate = phi - step
-        if not lo < candidate < hi:
-            candidate = 0.5 * (lo + hi)
-            if candidate == lo or candidate == hi:  # the bracket is down to adjacent floats
-                return candidate
-        phi = candidate
-    raise DeflectionError(f'eq. (8) did not converge (beta={beta!r}, gamma={gamma!r})')
-
-
 def solve_deflection(beta: float, gamma: float) -> tuple[float, bool]:
-    """Solve g(phi) = phi - beta + gamma*cos(phi)^2 = 0; returns (phi [rad], multiple_roots).
+    """Solve eq. (8), g(phi) = phi - beta + gamma*cos(phi)^2 = 0, for one sample (floats);
+    returns (phi [rad], multiple_roots).
 
-    beta = (b/2k)*F_m [rad], gamma = (b/2k)*c*v*|v| [rad] (see the section comment).
+    beta = (b/2k)*F_m [rad], gamma = (b/2k)*c*v*|v| [rad] (see the section comment). Where eq.
+    (8) has several roots, phi is the one of smallest |phi| and multiple_roots is True.
+    Raises DeflectionError for non-finite inputs.
     """
     if not (math.isfinite(beta) and math.isfinite(gamma)):
         raise DeflectionError(f'eq. (8) needs finite inputs (beta={beta!r}, gamma={gamma!r})')
     if beta - gamma == beta:  # empty bracket: gamma is below beta's rounding
         return beta, False
-    if -1.0 < gamma < 1.0:
-        return _increasing_root(beta, gamma), False
     lo, hi = min(beta, beta - gamma), max(beta, beta - gamma)
+    if -1.0 < gamma < 1.0:  # g increasing: one root, g(lo) < 0 < g(hi)
+        cos_beta = math.cos(beta)
+        start = beta - gamma * cos_beta * cos_beta  # one fixed-point step from beta
+        return _monotone_root(lo, hi, True, beta, gamma, start), False
     edges = [lo, *_critical_points(lo, hi, gamma), hi]
-    values = [_residual(edge, beta, gamma) for edge in edges]
+    values = [edge - beta + gamma * math.cos(edge) ** 2 for edge in edges]  # g at the edges
     roots = []
     for a, b, g_a, g_b in zip(edges, edges[1:], values, values[1:]):
         if g_a == 0.0:
@@ -273,6 +237,169 @@ def solve_deflection(beta: float, gamma: float) -> tuple[float, bool]:
     return distinct[0], len(distinct) > 1
 
 
+def _monotone_root_array(beta: np.ndarray, gamma: np.ndarray, x: np.ndarray, lo: np.ndarray,
+                         hi: np.ndarray, lo_negative: np.ndarray | bool) -> np.ndarray:
+    """`_monotone_root` on 1-D arrays: safeguarded Newton from x on [lo, hi], where g changes sign
+    once (g(lo) < 0 where lo_negative). Every sample takes the scalar's steps (the same tests and
+    tolerance); a converged one keeps its value while the others go on, and once most
+    have converged the rest go on alone (a few samples can need twice the typical 2-4 steps)."""
+    result = np.empty_like(x)
+    todo = np.arange(x.size)
+    lo_negative = np.broadcast_to(lo_negative, x.shape)
+    done = np.zeros(x.shape, dtype=bool)
+    for _ in range(MAX_ITERATIONS):
+        cos_x = np.cos(x)
+        g = x - beta + gamma * cos_x * cos_x
+        on_lo_side = (g < 0.0) == lo_negative
+        lo = np.where(on_lo_side, x, lo)
+        hi = np.where(on_lo_side, hi, x)
+        slope = 1.0 - 2.0 * gamma * np.sin(x) * cos_x  # g' [-]
+        with np.errstate(divide='ignore', invalid='ignore'):  # slope = 0: bisect, as the scalar
+            step = np.where(g == 0.0, 0.0, g / slope)
+        converged = np.abs(step) < PHI_TOLERANCE  # g = 0 included
+        candidate = x - step
+        midpoint = 0.5 * (lo + hi)
+        outside = ~converged & ~((lo < candidate) & (candidate < hi))
+        stalled = outside & ((midpoint == lo) | (midpoint == hi))
+        x = np.where(done, x, np.where(outside, midpoint, candidate))
+        done |= converged | stalled
+        if np.all(done):
+            result[todo] = x
+            return result
+        if 2 * np.count_nonzero(done) > done.size:  # go on with the unconverged samples only
+            result[todo[done]] = x[done]
+            keep = ~done
+            todo, x, beta, gamma = todo[keep], x[keep], beta[keep], gamma[keep]
+            lo, hi, lo_negative, done = lo[keep], hi[keep], lo_negative[keep], done[keep]
+    raise DeflectionError('eq. (8) did not converge for some samples')
+
+
+def _folded_roots_array(beta: np.ndarray, gamma: np.ndarray, lo: np.ndarray,
+                        hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The folded branch of `solve_deflection` (|gamma| >= 1) on 1-D arrays, as the scalar: split
+    each bracket at the critical points of g (sin(2*phi) = 1/gamma) into monotone pieces, find
+    the root of every piece where g changes sign (same Newton, started at the piece's middle),
+    take the root of smallest |phi| and flag samples with more than one distinct root. Samples
+    with fewer critical points are padded with zero-width pieces at hi, which hold no root."""
+    base = 0.5 * np.arcsin(1.0 / gamma)
+    points = []
+    for first in (base, 0.5 * np.pi - base):
+        point = first + np.ceil((lo - first) / np.pi) * np.pi
+        count = int(np.max(np.ceil((hi - point) / np.pi))) + 1
+        for _ in range(max(count, 0)):
+            points.append(np.where((lo < point) & (point < hi), point, hi))
+            point = point + np.pi  # accumulated as in the scalar loop
+    inner = np.sort(np.stack(points, axis=1), axis=1) if points else np.empty((beta.size, 0))
+    edges = np.concatenate((lo[:, None], inner, hi[:, None]), axis=1)
+    cos_edges = np.cos(edges)
+    values = edges - beta[:, None] + gamma[:, None] * cos_edges * cos_edges  # g at the edges
+    a, b, g_a, g_b = edges[:, :-1], edges[:, 1:], values[:, :-1], values[:, 1:]
+    roots = np.full(edges.shape, np.nan)  # one per piece, and hi's last
+    at_left_edge = g_a == 0.0
+    roots[:, :-1][at_left_edge] = a[at_left_edge]
+    crossing = ~at_left_edge & ((g_a < 0.0) != (g_b < 0.0))
+    rows, columns = np.nonzero(crossing)
+    piece_a, piece_b = a[rows, columns], b[rows, columns]
+    roots[rows, columns] = _monotone_root_array(
+        beta[rows], gamma[rows], 0.5 * (piece_a + piece_b), piece_a, piece_b,
+        g_a[rows, columns] < 0.0)
+    at_hi = values[:, -1] == 0.0
+    roots[at_hi, -1] = hi[at_hi]
+    found = ~np.isnan(roots)
+    if not np.all(np.any(found, axis=1)):
+        raise DeflectionError('eq. (8) has no root in its bracket for some samples')
+    smallest = np.argmin(np.where(found, np.abs(roots), np.inf), axis=1)
+    phi = roots[np.arange(beta.size), smallest]
+    ordered = np.sort(roots, axis=1)  # NaN last
+    distinct = np.sum(found, axis=1) - np.sum(ordered[:, 1:] == ordered[:, :-1], axis=1)
+    return phi, distinct > 1
+
+
+def _increasing_roots_array(beta: np.ndarray, gamma: np.ndarray, lo: np.ndarray,
+                            hi: np.ndarray) -> np.ndarray:
+    """The branch |gamma| < 1 of `solve_deflection` on 1-D arrays: the one root on [lo, hi]."""
+    start = beta - gamma * np.cos(beta) ** 2  # one fixed-point step from beta
+    return _monotone_root_array(beta, gamma, start, lo, hi, True)
+
+
+def _solve_block(beta: np.ndarray, gamma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`solve_deflection` on 1-D arrays of finite beta, gamma, branch for branch."""
+    lo, hi = np.minimum(beta, beta - gamma), np.maximum(beta, beta - gamma)
+    phi = beta.copy()  # the empty brackets' answer
+    multiple = np.zeros(beta.shape, dtype=bool)
+    empty = beta - gamma == beta  # empty bracket: gamma is below beta's rounding
+    increasing = ~empty & (np.abs(gamma) < 1.0)  # g increasing: one root, g(lo) < 0 < g(hi)
+    folded = ~empty & ~increasing
+    if np.all(increasing):  # the common case, without copies
+        return _increasing_roots_array(beta, gamma, lo, hi), multiple
+    if np.any(increasing):
+        phi[increasing] = _increasing_roots_array(beta[increasing], gamma[increasing],
+                                                  lo[increasing], hi[increasing])
+    if np.any(folded):
+        phi[folded], multiple[folded] = _folded_roots_array(beta[folded], gamma[folded],
+                                                            lo[folded], hi[folded])
+    return phi, multiple
+
+
+def solve_deflection_array(beta, gamma) -> tuple[np.ndarray, np.ndarray]:
+    """`solve_deflection` elementwise on arrays: eq. (8)'s root for every sample.
+
+    beta [rad] and gamma [rad] (see the section comment) broadcast together; returns
+    (phi [rad], multiple_roots [bool]) of the broadcast shape. Raises DeflectionError where an
+    input is not finite.
+    """
+    beta, gamma = np.broadcast_arrays(np.asarray(beta, dtype=float),
+                                      np.asarray(gamma, dtype=float))
+    shape = beta.shape
+    beta, gamma = beta.ravel(), gamma.ravel()  # a copy only where they broadcast
+    if not (np.all(np.isfinite(beta)) and np.all(np.isfinite(gamma))):
+        raise DeflectionError('eq. (8) needs finite inputs (beta, gamma)')
+    phi = np.empty(beta.shape)
+    multiple = np.zeros(beta.shape, dtype=bool)
+    for start in range(0, beta.size, BLOCK_SAMPLES):
+        block = slice(start, start + BLOCK_SAMPLES)
+        phi[block], multiple[block] = _solve_block(beta[block], gamma[block])
+    return phi.reshape(shape), multiple.reshape(shape)
+
+
+# --- eqs. (2)-(9) -------------------------------------------------------------------------------
+
+
+def _fin_equations(xp, solve, theta, theta_dot, theta_ddot, lever_arm, drag_factor, half_chord,
+                   fin_mass, joint_stiffness) -> FinState:
+    """Eqs. (2)-(9) of one sample (floats, xp = math, solve = solve_deflection) or of arrays
+    (xp = numpy, solve = solve_deflection_array).
+
+    theta [rad], theta_dot [rad/s], theta_ddot [rad/s^2] of the peduncle (eq. 1 or a command);
+    r [m], c [kg/m], b/2 [m], m [kg], k [N*m/rad] of the fin (FinParameters).
+    """
+    r = lever_arm
+    velocity = r * theta_dot  # eq. (2): v = theta_dot*(l + b/2), signed along e_theta [m/s]
+    inertia_force = -fin_mass * r * theta_ddot  # eq. (4), d'Alembert: F_m = -m*r*theta_ddot [N]
+    drag_magnitude = drag_factor * velocity * abs(velocity)  # c*v*|v| [N], signed with v
+    compliance = half_chord / joint_stiffness  # (b/2)/k [rad/N]
+    phi, multiple = solve(compliance * inertia_force, compliance * drag_magnitude)  # eq. (8)
+    cos_phi = xp.cos(phi)
+    resistance = -drag_magnitude * cos_phi  # eq. (5): F_D = -(1/2)*C_D*rho*S*v*|v|*cos(phi) [N]
+    alpha = theta + phi  # eq. (3) [rad]
+    return FinState(
+        phi=phi,
+        alpha=alpha,
+        velocity=velocity,
+        inertia_force=inertia_force,
+        resistance=resistance,
+        joint_torque=(inertia_force + resistance * cos_phi) * half_chord,  # eq. (7): T_k [N*m]
+        # eq. (9): F_T = -(1/2)*C_D*rho*S*v*|v|*sin(alpha) [N], + forward
+        thrust=-drag_magnitude * xp.sin(alpha),
+        power=-resistance * velocity,  # eq. (6) integrand: P_D = -F_D*v >= 0 [W]
+        # tau_drive = -r*(F_m + F_D) [N*m] about +z: the drive's torque (msg_docs/reference.md)
+        drive_torque=-r * (inertia_force + resistance),
+        large_deflection=abs(phi) > SMALL_DEFLECTION_LIMIT,
+        multiple_roots=multiple,
+        normal_force=-drag_magnitude,  # N [N] along the plate normal n_f (plate_force)
+    )
+
+
 def fin_state(params: FinParameters, theta: float, theta_dot: float,
               theta_ddot: float) -> FinState:
     """Eqs. (2)-(9) for one sample, pure `math` (the per-message path of sim_node).
@@ -284,30 +411,9 @@ def fin_state(params: FinParameters, theta: float, theta_dot: float,
         _check_finite('theta', theta)
         _check_finite('theta_dot', theta_dot)
         _check_finite('theta_ddot', theta_ddot)
-    r = params._lever_arm
-    velocity = r * theta_dot  # eq. (2): v = theta_dot*(l + b/2)  [m/s]
-    inertia_force = -params._mass_lever * theta_ddot  # eq. (4), d'Alembert: -m*r*theta_ddot [N]
-    drag_magnitude = params._drag_factor * velocity * abs(velocity)  # c*v*|v| [N], signed with v
-    compliance = params._compliance  # (b/2)/k [rad/N]
-    phi, multiple = solve_deflection(compliance * inertia_force, compliance * drag_magnitude)
-    cos_phi = math.cos(phi)
-    resistance = -drag_magnitude * cos_phi  # eq. (5): F_D = -(1/2)*C_D*rho*S*v*|v|*cos(phi) [N]
-    alpha = theta + phi  # eq. (3) [rad]
-    # Positional, in FinState's field order (keywords cost a microsecond per call).
-    return FinState(
-        phi,
-        alpha,
-        velocity,
-        inertia_force,
-        resistance,
-        (inertia_force + resistance * cos_phi) * params._half_chord,  # eq. (7): T_k [N*m]
-        -drag_magnitude * math.sin(alpha),  # eq. (9): F_T = -(1/2)*C_D*rho*S*v*|v|*sin(alpha) [N]
-        -resistance * velocity,  # eq. (6) integrand: P_D = -F_D*v >= 0 [W]
-        -r * (inertia_force + resistance),  # tau_drive, torque the drive applies [N*m]
-        abs(phi) > SMALL_DEFLECTION_LIMIT,  # large_deflection
-        multiple,  # multiple_roots
-        -drag_magnitude,  # normal_force N [N]
-    )
+    return _fin_equations(math, solve_deflection, theta, theta_dot, theta_ddot, params.lever_arm,
+                          params.drag_factor, params.half_chord, params.fin_mass,
+                          params.joint_stiffness)
 
 
 def _params_arrays(params: FinParameters | dict) -> dict[str, np.ndarray]:
@@ -327,155 +433,6 @@ def _params_arrays(params: FinParameters | dict) -> dict[str, np.ndarray]:
     return out
 
 
-def _safeguarded_newton_vector(beta: np.ndarray, gamma: np.ndarray, x: np.ndarray,
-                               lo: np.ndarray, hi: np.ndarray,
-                               lo_negative: np.ndarray | bool) -> np.ndarray:
-    """`_monotone_root` on 1-D arrays: safeguarded Newton from x on [lo, hi], where g changes sign
-    once (g(lo) < 0 where lo_negative); samples leave the loop as they converge."""
-    result = np.empty_like(x)
-    lo_negative = np.broadcast_to(lo_negative, x.shape)
-    todo = np.arange(x.size)
-    for _ in range(MAX_ITERATIONS):
-        if todo.size == 0:
-            return result
-        cos_x = np.cos(x)
-        res = x - beta + gamma * cos_x * cos_x
-        on_lo_side = (res < 0.0) == lo_negative
-        lo = np.where(on_lo_side, x, lo)
-        hi = np.where(on_lo_side, hi, x)
-        slope = 1.0 - 2.0 * gamma * np.sin(x) * cos_x
-        with np.errstate(divide='ignore', invalid='ignore'):  # slope = 0: bisect, as the scalar
-            step = res / slope
-        candidate = np.where(res == 0.0, x, x - step)
-        converged = (res == 0.0) | (np.abs(step) < PHI_TOLERANCE)
-        midpoint = 0.5 * (lo + hi)
-        outside = ~converged & ~((lo < candidate) & (candidate < hi))
-        stalled = outside & ((midpoint == lo) | (midpoint == hi))
-        candidate = np.where(outside, midpoint, candidate)
-        done = converged | stalled
-        result[todo[done]] = candidate[done]
-        keep = ~done
-        todo, x, beta, gamma = todo[keep], candidate[keep], beta[keep], gamma[keep]
-        lo, hi, lo_negative = lo[keep], hi[keep], lo_negative[keep]
-    raise DeflectionError('eq. (8) did not converge for some samples')
-
-
-def _increasing_root_vector(beta: np.ndarray, gamma: np.ndarray) -> np.ndarray:
-    """`_increasing_root` on 1-D arrays with |gamma| < 1 (one root).
-
-    Plain Newton on every sample at once, in place (no safeguards, no bookkeeping), from the same
-    fixed-point start. It stops when the next Newton step is below PHI_TOLERANCE for every
-    sample: either the last step was, or its bound says so. Newton's error after a step s is
-    |g''/(2g')|*s^2 <= kappa*s^2 with kappa = |gamma|/(1 - |gamma|) (|g''| <= 2|gamma|,
-    g' >= 1 - |gamma|); the factor 2 covers s differing from the error before the step. That
-    saves the confirming iteration the scalar solver spends; the two agree to ~1e-16.
-    Any point where the Newton step is that small is the root: all roots of g lie in the bracket
-    and there is only one. Samples not converged after PLAIN_NEWTON_STEPS (inf/NaN included) are
-    solved again by the safeguarded solver.
-    """
-    if beta.size == 0:
-        return np.empty_like(beta)
-    largest_gamma = float(np.max(np.abs(gamma)))
-    kappa = largest_gamma / (1.0 - largest_gamma)
-    x = np.cos(beta)
-    np.multiply(x, x, out=x)
-    x *= gamma
-    np.subtract(beta, x, out=x)  # x = beta - gamma*cos(beta)^2
-    cos_x = np.empty_like(x)
-    step = np.empty_like(x)
-    slope = np.empty_like(x)
-    with np.errstate(all='ignore'):  # a diverging sample becomes inf/nan and is redone below
-        for _ in range(PLAIN_NEWTON_STEPS):
-            np.cos(x, out=cos_x)
-            np.sin(x, out=slope)
-            slope *= cos_x
-            slope *= gamma
-            slope *= -2.0
-            slope += 1.0  # g' = 1 - 2*gamma*sin(x)*cos(x)
-            cos_x *= cos_x
-            cos_x *= gamma
-            np.subtract(x, beta, out=step)
-            step += cos_x  # g = x - beta + gamma*cos(x)^2
-            step /= slope
-            x -= step
-            np.abs(step, out=step)
-            largest_step = float(step.max())  # NaN propagates: NaN < tolerance is False
-            if largest_step < PHI_TOLERANCE or 2.0 * kappa * largest_step**2 < PHI_TOLERANCE:
-                break
-        failed = ~((step < PHI_TOLERANCE) | (2.0 * kappa * step * step < PHI_TOLERANCE))
-    x = np.where(beta - gamma == beta, beta, x)  # empty bracket: phi = beta, as the scalar
-    if np.any(failed):
-        index = np.nonzero(failed & (beta - gamma != beta))[0]
-        b, g = beta[index], gamma[index]
-        lo, hi = np.minimum(b, b - g), np.maximum(b, b - g)
-        start = b - g * np.cos(b) ** 2
-        x[index] = _safeguarded_newton_vector(b, g, start, lo, hi, True)
-    return x
-
-
-def _folded_roots_vector(beta: np.ndarray, gamma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The folded branch of `solve_deflection` on 1-D arrays with |gamma| >= 1.
-
-    As the scalar: split each bracket at the critical points of g (sin(2*phi) = 1/gamma) into
-    monotone pieces, find the root of every piece where g changes sign (same Newton, same start),
-    take the root of smallest |phi| and flag samples with more than one distinct root. Samples
-    with fewer critical points are padded with zero-width pieces at hi, which hold no root.
-    """
-    lo, hi = np.minimum(beta, beta - gamma), np.maximum(beta, beta - gamma)
-    base = 0.5 * np.arcsin(1.0 / gamma)
-    points = []
-    for first in (base, 0.5 * np.pi - base):
-        point = first + np.ceil((lo - first) / np.pi) * np.pi
-        count = int(np.max(np.ceil((hi - point) / np.pi))) + 1
-        for _ in range(max(count, 0)):
-            points.append(np.where((lo < point) & (point < hi), point, hi))
-            point = point + np.pi  # accumulated as in the scalar loop
-    inner = np.sort(np.stack(points, axis=1), axis=1) if points else np.empty((beta.size, 0))
-    edges = np.concatenate((lo[:, None], inner, hi[:, None]), axis=1)
-    cos_edges = np.cos(edges)
-    values = edges - beta[:, None] + gamma[:, None] * cos_edges * cos_edges
-    a, b, g_a, g_b = edges[:, :-1], edges[:, 1:], values[:, :-1], values[:, 1:]
-    roots = np.full((beta.size, a.shape[1] + 1), np.nan)
-    at_left_edge = g_a == 0.0
-    roots[:, :-1][at_left_edge] = a[at_left_edge]
-    crossing = ~at_left_edge & ((g_a < 0.0) != (g_b < 0.0))
-    rows, columns = np.nonzero(crossing)
-    piece_a, piece_b = a[rows, columns], b[rows, columns]
-    roots[rows, columns] = _safeguarded_newton_vector(
-        beta[rows], gamma[rows], 0.5 * (piece_a + piece_b), piece_a, piece_b,
-        g_a[rows, columns] < 0.0)
-    at_hi = values[:, -1] == 0.0
-    roots[at_hi, -1] = hi[at_hi]
-    found = ~np.isnan(roots)
-    if not np.all(np.any(found, axis=1)):
-        raise DeflectionError('eq. (8) has no root in its bracket for some samples')
-    smallest = np.argmin(np.where(found, np.abs(roots), np.inf), axis=1)
-    phi = roots[np.arange(beta.size), smallest]
-    ordered = np.sort(roots, axis=1)  # NaN last
-    distinct = np.sum(found, axis=1) - np.sum(ordered[:, 1:] == ordered[:, :-1], axis=1)
-    return phi, distinct > 1
-
-
-def _solve_deflection_vector(beta: np.ndarray, gamma: np.ndarray):
-    """Vectorised `solve_deflection`: returns (phi [rad], multiple_roots) of beta's shape."""
-    beta_flat, gamma_flat = beta.ravel(), gamma.ravel()
-    phi = np.empty_like(beta_flat)
-    multiple = np.zeros(beta_flat.shape, dtype=bool)
-    for start in range(0, beta_flat.size, BLOCK_SAMPLES):
-        block = slice(start, start + BLOCK_SAMPLES)
-        b, g = beta_flat[block], gamma_flat[block]
-        folded = np.abs(g) >= 1.0
-        if not np.any(folded):
-            phi[block] = _increasing_root_vector(b, g)
-            continue
-        phi_block = np.empty_like(b)
-        multiple_block = np.zeros(b.shape, dtype=bool)
-        phi_block[~folded] = _increasing_root_vector(b[~folded], g[~folded])
-        phi_block[folded], multiple_block[folded] = _folded_roots_vector(b[folded], g[folded])
-        phi[block], multiple[block] = phi_block, multiple_block
-    return phi.reshape(beta.shape), multiple.reshape(beta.shape)
-
-
 def fin_response(params: FinParameters | dict, theta, theta_dot, theta_ddot) -> FinState:
     """Eqs. (2)-(9) on numpy arrays: samples and parameters broadcast together.
 
@@ -488,42 +445,16 @@ def fin_response(params: FinParameters | dict, theta, theta_dot, theta_ddot) -> 
         samples[name] = _number_array(name, value)
         if not np.all(np.isfinite(samples[name])):
             raise ValueError(f'{name} must be finite everywhere')
-    theta, theta_dot, theta_ddot = samples.values()
-    r = p['peduncle_length'] + 0.5 * p['fin_length']  # r = l + b/2 [m], eq. (2)
-    # c = C_D*rho*S/2 with S = b*h [kg/m], so that |F_D| = c*v^2*cos(phi), eq. (5)
-    c = 0.5 * p['drag_coefficient'] * p['water_density'] * p['fin_length'] * p['fin_height']
-    half_chord = 0.5 * p['fin_length']  # b/2 [m], eq. (7)
-    velocity = r * theta_dot  # eq. (2): v = theta_dot*(l + b/2), signed along e_theta [m/s]
-    inertia_force = -p['fin_mass'] * r * theta_ddot  # eq. (4) [N]
-    drag_magnitude = c * velocity * np.abs(velocity)  # c*v*|v| [N]
-    compliance = half_chord / p['joint_stiffness']  # (b/2)/k [rad/N]
-    shape = np.broadcast_shapes(theta.shape, velocity.shape, inertia_force.shape, compliance.shape)
-    # Contiguous, of the full shape (a copy only where parameters or samples broadcast).
-    beta = np.ascontiguousarray(np.broadcast_to(compliance * inertia_force, shape))
-    gamma = np.ascontiguousarray(np.broadcast_to(compliance * drag_magnitude, shape))
-    phi, multiple = _solve_deflection_vector(beta, gamma)
-    cos_phi = np.cos(phi)
-    resistance = -drag_magnitude * cos_phi  # eq. (5) [N]
-    joint_torque = (inertia_force + resistance * cos_phi) * half_chord  # eq. (7) [N*m]
-    alpha = theta + phi  # eq. (3) [rad]
-    thrust = -drag_magnitude * np.sin(alpha)  # eq. (9) [N]
-    power = -resistance * velocity  # eq. (6) integrand [W]
-    # tau_drive = -r*(F_m + F_D) [N*m] about +z: the drive's torque (msg_docs/reference.md)
-    drive_torque = -r * (inertia_force + resistance)
-    return FinState(
-        phi=phi,
-        alpha=np.broadcast_to(alpha, shape),
-        velocity=np.broadcast_to(velocity, shape),
-        inertia_force=np.broadcast_to(inertia_force, shape),
-        resistance=np.broadcast_to(resistance, shape),
-        joint_torque=np.broadcast_to(joint_torque, shape),
-        thrust=np.broadcast_to(thrust, shape),
-        power=np.broadcast_to(power, shape),
-        drive_torque=np.broadcast_to(drive_torque, shape),
-        large_deflection=np.abs(phi) > SMALL_DEFLECTION_LIMIT,
-        multiple_roots=multiple,
-        normal_force=np.broadcast_to(-drag_magnitude, shape),
-    )
+    # Samples of the full shape, so that every output field has it.
+    theta, theta_dot, theta_ddot = np.broadcast_arrays(*samples.values(), *p.values())[:3]
+    return _fin_equations(
+        np, solve_deflection_array, theta, theta_dot, theta_ddot,
+        lever_arm=p['peduncle_length'] + 0.5 * p['fin_length'],  # r = l + b/2 [m], eq. (2)
+        # c = C_D*rho*S/2 with S = b*h [kg/m], so that |F_D| = c*v^2*cos(phi), eq. (5)
+        drag_factor=0.5 * p['drag_coefficient'] * p['water_density']
+        * (p['fin_length'] * p['fin_height']),
+        half_chord=0.5 * p['fin_length'],  # b/2 [m], eq. (7)
+        fin_mass=p['fin_mass'], joint_stiffness=p['joint_stiffness'])
 
 
 def plate_force(normal_force, alpha):

@@ -36,7 +36,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from fish_sim.physics.fin import FinParameters, _solve_deflection_vector, solve_deflection
+from fish_sim.physics.fin import FinParameters, solve_deflection, solve_deflection_array
 from fish_sim.physics.hull import HullParameters, hull_drag
 
 #: The body_model free supports this fin-joint model only (see `check_joint_model`).
@@ -120,11 +120,10 @@ def sin_cos(angle) -> tuple:
 
 def _deflection(beta, gamma):
     """Eq. (8)'s root by fish_sim.physics.fin's solver: (phi [rad], multiple_roots); floats by
-    `solve_deflection`, arrays by its vectorised twin (private to fish_sim.physics.fin)."""
+    `solve_deflection`, arrays by `solve_deflection_array`."""
     if isinstance(beta, float) and isinstance(gamma, float):
         return solve_deflection(beta, gamma)
-    beta, gamma = np.broadcast_arrays(np.asarray(beta, dtype=float), gamma)
-    return _solve_deflection_vector(np.ascontiguousarray(beta), np.ascontiguousarray(gamma))
+    return solve_deflection_array(beta, gamma)
 
 
 def fin_load(k: SwimConstants, fin: FinParameters, body: BodyState, drive: Drive) -> FinLoad:
