@@ -24,7 +24,6 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from fish_sim import cli
 from fish_sim.analysis.bag_reader import open_bag
 from fish_sim.bag.writer import BagWriter
 from fish_sim.errors import FishSimError
@@ -377,23 +376,6 @@ def test_existing_output_refused_and_default_name(ros, tmp_path):
     [bag] = list(work.iterdir())
     assert re.fullmatch(r'rosbag2_\d{4}_\d{2}_\d{2}-\d{2}_\d{2}_\d{2}', bag.name)
     assert (bag / 'metadata.yaml').exists()
-
-
-@pytest.mark.parametrize('arguments, message', [
-    (['--storage', 'sqlite3', '--compression-mode', 'storage', '--compression-format', 'zstd'],
-     'MCAP only'),
-    (['--compression-mode', 'file'], 'needs --compression-format'),
-    (['--duration', '0'], 'duration'),
-    (['--all', 'joint_states'], '--all'),
-    (['--recover', '/nonexistent/bag'], 'not a bag directory'),
-])
-def test_bad_record_arguments_one_line(tmp_path, capsys, arguments, message):
-    with pytest.raises(SystemExit) as exit_info:
-        cli.main(['record', '-o', str(tmp_path / 'never'), *arguments])
-    assert exit_info.value.code == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and message in err[0], err
-    assert not (tmp_path / 'never').exists()
 
 
 def test_bag_writer_api_round_trip(tmp_path):

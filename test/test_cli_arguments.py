@@ -92,6 +92,9 @@ def test_ros_args_only_where_a_node_runs(capsys):
     (['--recover', 'x', '--ros-args', '-r', '__ns:=/a'], '--ros-args do not apply'),
     # Checked before rclpy.init: rcl would print a warning line of its own.
     (['--ros-args', '-r', '__ns:=fish1'], 'must be absolute'),
+    (['--duration', '0'], 'duration'),
+    (['--all', 'joint_states'], '--all'),
+    (['--recover', '/nonexistent/bag'], 'not a bag directory'),
 ])
 def test_record_argument_errors_name_the_mistake(tmp_path, capsys, arguments, message):
     with pytest.raises(SystemExit) as exit_info:
