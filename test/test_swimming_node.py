@@ -65,12 +65,11 @@ def test_fig6_drive_swims_the_reference_row_through_the_installed_nodes(tmp_path
     assert x[-1] > 3.0  # 60 s at ~0.06 m/s, forward along +x
 
 
-def test_positive_neutral_angle_turns_right_and_2hz_swims_faster(tmp_path):
-    """theta0 = +0.1 rad: the reference row, with a negative (right) yaw rate; 2 Hz: its row."""
+def test_positive_neutral_angle_turns_right(tmp_path):
+    """theta0 = +0.1 rad: the reference row, with a negative (right) yaw rate. (The 2 Hz row is
+    checked on the model in test_hull.py: through the nodes it adds 15 s to the suite.)"""
     _, turning = _demo(tmp_path / 'turn', '--neutral-angle', '0.1', '--composed')
     _check_reference(turning, (1.0, 0.1, 60.0))
-    _, fast = _demo(tmp_path / 'fast', '--frequency', '2.0', '--duration', '40', '--composed')
-    _check_reference(fast, (2.0, 0.0, 40.0))
 
 
 def _call_reset(ros) -> Trigger.Response:
