@@ -38,6 +38,8 @@
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-flake8</test_depend>
+  <!-- test_hull.py checks the hull's RK4 against scipy's DOP853 -->
+  <test_depend>python3-scipy</test_depend>
   <test_depend>ament_index_python</test_depend>
 
   <export>
