@@ -322,14 +322,15 @@ def _joint_acceleration(c: _Coefficients):
     return acceleration
 
 
-def _check_samples(**samples: float) -> None:
-    """ValueError naming the first non-finite sample (one fast test on the good path)."""
-    if math.isfinite(sum(samples.values())):
+def check_finite(**values: float) -> None:
+    """ValueError naming the first non-finite value (one fast test on the good path); used by
+    both per-command steppers (DynamicFin, physics.swimmer.FreeSwimmer)."""
+    if math.isfinite(sum(values.values())):
         return
-    for name, value in samples.items():
+    for name, value in values.items():
         if not math.isfinite(value):
             raise ValueError(f'{name} must be finite, got {value!r}')
-    raise ValueError(f'samples too large to be a drive: {samples!r}')
+    raise ValueError(f'values too large for the model: {values!r}')
 
 
 class DynamicFin:
@@ -420,7 +421,7 @@ class DynamicFin:
 
     def evaluate(self, theta: float, theta_dot: float, theta_ddot: float) -> DynamicState:
         """Outputs for the current state and this drive sample, without integrating."""
-        _check_samples(theta=theta, theta_dot=theta_dot, theta_ddot=theta_ddot)
+        check_finite(theta=theta, theta_dot=theta_dot, theta_ddot=theta_ddot)
         return self._outputs(theta, theta_dot, theta_ddot)
 
     def step(self, dt: float, theta0: float, theta_dot0: float, theta_ddot0: float,
@@ -429,8 +430,8 @@ class DynamicFin:
         the outputs at sample 1. Bad input raises ValueError and changes nothing."""
         if not (dt > 0.0 and math.isfinite(dt)):
             raise ValueError(f'dt must be finite and > 0 s, got {dt!r}')
-        _check_samples(theta0=theta0, theta_dot0=theta_dot0, theta_ddot0=theta_ddot0,
-                       theta1=theta1, theta_dot1=theta_dot1, theta_ddot1=theta_ddot1)
+        check_finite(theta0=theta0, theta_dot0=theta_dot0, theta_ddot0=theta_ddot0,
+                     theta1=theta1, theta_dot1=theta_dot1, theta_ddot1=theta_ddot1)
         polynomial = quintic_hermite(dt, theta0, theta_dot0, theta_ddot0,
                                      theta1, theta_dot1, theta_ddot1)
         v0, a0, c3, c4, c5 = polynomial

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from fish_sim.physics.dynamic_fin import DynamicParameters, quintic_hermite
+from fish_sim.physics.dynamic_fin import DynamicParameters, check_finite, quintic_hermite
 from fish_sim.physics.fin import SMALL_DEFLECTION_LIMIT, DeflectionError, FinParameters
 from fish_sim.physics.hull import HullParameters
 from fish_sim.physics.motion import (BodyState, Drive, Evaluation, SwimConstants,
@@ -56,15 +56,6 @@ class SwimSample(NamedTuple):
     hull_dissipation: float  # -(X_h*u + Y_h*v + N_h*w) [W]
     large_deflection: bool  # |phi| > fish_sim.physics.fin.SMALL_DEFLECTION_LIMIT
     multiple_roots: bool  # eq. (8) had several roots (the smallest |phi| is taken)
-
-
-def _check_finite(**values: float) -> None:
-    if math.isfinite(sum(values.values())):
-        return
-    for name, value in values.items():
-        if not math.isfinite(value):
-            raise ValueError(f'{name} must be finite, got {value!r}')
-    raise ValueError(f'values too large for the model: {values!r}')
 
 
 class _Interpolant:
@@ -136,7 +127,7 @@ class FreeSwimmer:
     def reset(self, state: BodyState | None = None) -> None:
         """At rest at the odom origin, heading 0 (or at `state`)."""
         state = BodyState() if state is None else BodyState(*(float(x) for x in state))
-        _check_finite(**state._asdict())
+        check_finite(**state._asdict())
         self._state = state
         self._end = None
 
@@ -157,7 +148,7 @@ class FreeSwimmer:
 
     def evaluate(self, theta: float, theta_dot: float, theta_ddot: float) -> SwimSample:
         """The outputs at the current state for this command, without integrating."""
-        _check_finite(theta=theta, theta_dot=theta_dot, theta_ddot=theta_ddot)
+        check_finite(theta=theta, theta_dot=theta_dot, theta_ddot=theta_ddot)
         drive = Drive(theta, theta_dot, theta_ddot)
         sample, rates = self._sample(self._state, drive, 0.0)
         self._end = (drive, rates)
@@ -169,8 +160,8 @@ class FreeSwimmer:
         outputs at command 1."""
         if not (dt > 0.0 and math.isfinite(dt)):
             raise ValueError(f'dt must be finite and > 0 s, got {dt!r}')
-        _check_finite(theta0=theta0, theta_dot0=theta_dot0, theta_ddot0=theta_ddot0,
-                      theta1=theta1, theta_dot1=theta_dot1, theta_ddot1=theta_ddot1)
+        check_finite(theta0=theta0, theta_dot0=theta_dot0, theta_ddot0=theta_ddot0,
+                     theta1=theta1, theta_dot1=theta_dot1, theta_ddot1=theta_ddot1)
         drive = _Interpolant(dt, Drive(theta0, theta_dot0, theta_ddot0),
                              Drive(theta1, theta_dot1, theta_ddot1))
         n = self.substeps(dt, drive.start, drive.end)
@@ -226,7 +217,7 @@ def held_still(hull: HullParameters, theta: float, theta_dot: float, theta_ddot:
     """The outputs with the body held still (u = v = w = 0, no acceleration): the paper's
     tethered fish, v_eff = r*theta_dot and tau_drive = -r*(F_h - m*p_ddot) . e_theta
     = -r*(F_D + F_m)."""
-    _check_finite(theta=theta, theta_dot=theta_dot, theta_ddot=theta_ddot, theta_jerk=theta_jerk)
+    check_finite(theta=theta, theta_dot=theta_dot, theta_ddot=theta_ddot, theta_jerk=theta_jerk)
     body, drive = BodyState(), Drive(theta, theta_dot, theta_ddot)
     result = evaluate(swim_constants(hull), hull.fin, body, drive, accelerations=(0.0, 0.0, 0.0))
     return _to_sample(hull.fin, body, drive, theta_jerk, result)
