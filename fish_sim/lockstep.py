@@ -6,6 +6,12 @@ Two ways to host the nodes, with the same messages on the wire:
 - `composed`: the same node classes in this process, one executor (like a ROS 2 component
   container). Messages still cross the middleware; only the process boundaries go, which makes it
   several times faster and is what sweeps use.
+
+The clock advances by several command periods at once, up to CLOCK_STEP (the controller publishes
+every period's command of the step, fish_controller.controller_node), except where the controller
+closes a loop through the sim (control_mode cmd_vel: one period, each command after the odom of
+the one before) and at the first period of a session (the controller's grid starts there). The
+messages are the same as with one period a step; fewer /clock round trips make runs faster.
 """
 from __future__ import annotations
 
@@ -30,6 +36,11 @@ from fish_sim.lockstep_node import LockstepNode
 NODE_EXECUTABLES = {'controller_node': 'controller_node', 'sim_node': 'sim_node'}
 STEP_TIMEOUT = 10.0  # [s] wall time for one period's outputs before the run is declared stuck
 RESEND_AFTER = 0.25  # [s] wall time after which the same /clock is sent again
+#: [ns] the longest /clock step of an open-loop run, at most MAX_PERIODS_PER_STEP periods: 20 Hz
+#: of /clock, as coarse as rosbag2's player is by default (40 Hz), well inside sim_node's
+#: command_timeout and the controller's burst limit.
+CLOCK_STEP = 50_000_000
+MAX_PERIODS_PER_STEP = 10
 
 
 def command_period_ns(rate: float) -> int:
@@ -70,6 +81,7 @@ class LockstepSession:
             os.environ.get('ROS_DOMAIN_ID', '0'))
         self.rate = float(controller_params.get('rate', 200.0))
         self.period_ns = command_period_ns(self.rate)
+        self.closed_loop = controller_params.get('control_mode') == 'cmd_vel'
         self._processes: list[subprocess.Popen] = []
         self._logs = []
         self._nodes = {}
@@ -136,9 +148,16 @@ class LockstepSession:
         while time.monotonic() < settle:
             self.executor.spin_once(timeout_sec=0.05)
 
-    def step(self) -> None:
-        """Advance /clock by one command period and wait for that period's outputs."""
-        self.time_ns += self.period_ns
+    def periods_per_step(self) -> int:
+        """Command periods the next step() advances /clock by (the module docstring)."""
+        if self.closed_loop or self.time_ns == 0:
+            return 1
+        return max(1, min(MAX_PERIODS_PER_STEP, CLOCK_STEP // self.period_ns))
+
+    def step(self, periods: int = 1) -> None:
+        """Advance /clock by `periods` command periods and wait for the last one's outputs
+        (those of the earlier periods arrive before them, each topic in order)."""
+        self.time_ns += periods * self.period_ns
         target = self.time_ns
         recorder = self.recorder
         recorder.publish_clock(target)
@@ -153,6 +172,7 @@ class LockstepSession:
             if now - started > STEP_TIMEOUT:
                 raise FishSimError(f'no sim output for t = {target * 1e-9:.6f} s within '
                                    f'{STEP_TIMEOUT:.0f} s')
+        recorder.flush()
 
     def send_twist(self, linear_x: float, angular_z: float, grace: float = 0.02) -> None:
         """Publish a cmd_vel (controller_node in control_mode cmd_vel) before the next period,
@@ -161,12 +181,16 @@ class LockstepSession:
         settle = time.monotonic() + grace
         while time.monotonic() < settle:
             self.executor.spin_once(timeout_sec=0.005)
+        self.recorder.flush()
 
     def run_for(self, seconds: float) -> int:
         """Step through `seconds` of simulated time; returns the number of periods run."""
         steps = round(seconds * 1e9 / self.period_ns)
-        for _ in range(steps):
-            self.step()
+        done = 0
+        while done < steps:
+            periods = min(self.periods_per_step(), steps - done)
+            self.step(periods)
+            done += periods
         return steps
 
     def set_parameters(self, node_name: str, values: dict) -> None:
@@ -191,9 +215,12 @@ class LockstepSession:
             raise FishSimError(f'{node_name} rejected {", ".join(values)}: {result.reason}')
         if node_name == 'sim_node' and 'body_model' in values:
             self.recorder.expect_odom = values['body_model'] == 'free'
+        if node_name == 'controller_node' and 'control_mode' in values:
+            self.closed_loop = values['control_mode'] == 'cmd_vel'
         # Let the parameter event reach the recorder before the next period.
         for _ in range(3):
             self.executor.spin_once(timeout_sec=0.0)
+        self.recorder.flush()
 
     def _wait(self, deadline: float, message: str) -> None:
         if time.monotonic() > deadline:

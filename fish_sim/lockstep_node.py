@@ -1,10 +1,16 @@
-"""lockstep recorder: drives `/clock` one control period at a time and records every message.
+"""lockstep recorder: drives `/clock` step by step and records every message.
 
 Used by `fishsim demo` and `fishsim sweep`. With `use_sim_time` the controller's timer fires
-once per `/clock` update and missed periods are dropped (msg_docs/environment.md), so a
-free-running clock loses samples. Here the clock advances by exactly one command period only
-after the sim's outputs for the previous period arrived: every period is computed and recorded,
-none dropped, and a run gives the same numbers every time, as fast as the nodes answer.
+once per `/clock` update and missed timer periods are dropped (msg_docs/environment.md), so a
+free-running clock loses samples. Here the clock advances by a step of one or more command
+periods (fish_sim.lockstep) only after the sim's outputs for the previous step arrived; the
+controller publishes every period of the step. Every period is computed and recorded, none
+dropped, and a run gives the same numbers every time, as fast as the nodes answer.
+
+Log times: a message with a header (commands, joint_states, fin/wrench, odom) is logged at its
+stamp, the simulated time it stands for, which is when it is received with a step of one
+period; the others at the clock when they arrive. The messages of a step are written in
+log-time order once its outputs are in (`flush`), so the bag is ordered as rosbag2's are.
 """
 from __future__ import annotations
 
@@ -57,7 +63,8 @@ class LockstepNode(Node):
         self._clock = self.create_publisher(
             Clock, '/clock', QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
         self._twist = self.create_publisher(Twist, 'cmd_vel', 10)
-        self.writer = None  # a fish_sim.bag.writer.BagWriter, or None to record nothing
+        self._writer = None
+        self._pending: list[tuple[int, str, bytes]] = []  # (log time [ns], topic, raw)
         self.now_ns = 0
         self.expect_odom = False  # set by LockstepSession: sim_node's body_model is free
         self._outputs: dict[str, int] = {}  # stamped topic -> stamp [ns] of its latest message
@@ -74,11 +81,31 @@ class LockstepNode(Node):
         """Fully qualified topic name -> message type, as they go into the bag."""
         return {self._names[topic]: msgtype for topic, msgtype in RECORDED_TOPICS.items()}
 
+    @property
+    def writer(self):
+        """A fish_sim.bag.writer.BagWriter (or a wrapper with its `write`), or None to record
+        nothing; what was received for the writer before is flushed to it first."""
+        return self._writer
+
+    @writer.setter
+    def writer(self, writer) -> None:
+        self.flush()
+        self._writer = writer
+
     def on_message(self, topic: str, raw: bytes) -> None:
+        log_time = self.now_ns
         if topic in _STAMPED:
-            self._outputs[topic] = header_stamp_ns(raw)
-        if self.writer is not None:
-            self.writer.write(self._names[topic], self.now_ns, raw)
+            log_time = self._outputs[topic] = header_stamp_ns(raw)
+        if self._writer is not None:
+            self._pending.append((log_time, topic, raw))
+
+    def flush(self) -> None:
+        """Write the messages received since the last flush, in log-time order (a stable
+        sort: one topic's messages keep their order)."""
+        self._pending.sort(key=lambda item: item[0])
+        for log_time, topic, raw in self._pending:
+            self._writer.write(self._names[topic], log_time, raw)
+        self._pending.clear()
 
     def publish_clock(self, time_ns: int) -> None:
         self.now_ns = time_ns
