@@ -73,8 +73,13 @@ class LockstepSession:
 
     def __init__(self, controller_params: dict, sim_params: dict, *, composed: bool = False,
                  domain_id: int | None = None, log_dir: Path | None = None,
-                 log_level: str = 'info') -> None:
+                 log_level: str = 'info',
+                 max_periods_per_step: int = MAX_PERIODS_PER_STEP) -> None:
+        if not 1 <= max_periods_per_step <= MAX_PERIODS_PER_STEP:
+            raise FishSimError(f'max_periods_per_step must be within 1 ... '
+                               f'{MAX_PERIODS_PER_STEP}, got {max_periods_per_step}')
         self.composed = composed
+        self.max_periods_per_step = max_periods_per_step
         self.controller_params = dict(controller_params)
         self.sim_params = dict(sim_params)
         self.domain_id = domain_id if domain_id is not None else int(
@@ -152,7 +157,7 @@ class LockstepSession:
         """Command periods the next step() advances /clock by (the module docstring)."""
         if self.closed_loop or self.time_ns == 0:
             return 1
-        return max(1, min(MAX_PERIODS_PER_STEP, CLOCK_STEP // self.period_ns))
+        return max(1, min(self.max_periods_per_step, CLOCK_STEP // self.period_ns))
 
     def step(self, periods: int = 1) -> None:
         """Advance /clock by `periods` command periods and wait for the last one's outputs

@@ -1,0 +1,88 @@
+"""The lockstep runner through the real nodes (composed): a run stepped by several command
+periods a /clock records the same messages as one stepped period by period, logs each stamped
+message at its stamp and writes the bag in log-time order; a closed loop steps one period."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fish_sim.analysis import bag_reader
+from fish_sim.analysis.loader import decode_odometry, decode_wrenches
+from fish_sim.bag.writer import BagWriter
+from fish_sim.domains import claim_domain
+from fish_sim.errors import FishSimError
+from fish_sim.lockstep import LockstepSession
+
+RATE, SECONDS = 200.0, 1.0
+CONTROLLER = {'rate': RATE, 'amplitude': 0.35, 'frequency': 2.0}
+SIM = {'body_model': 'free'}
+
+
+def record(bag: Path, max_periods_per_step: int) -> list[int]:
+    """SECONDS of the drive into `bag`; the sizes of the session's /clock steps."""
+    domain, lock = claim_domain()
+    steps = []
+    with lock, LockstepSession(CONTROLLER, SIM, composed=True, domain_id=domain,
+                               log_level='warn',
+                               max_periods_per_step=max_periods_per_step) as session:
+        session.wait_until_connected()
+        step = session.step
+        session.step = lambda periods=1: (steps.append(periods), step(periods))
+        with BagWriter(bag) as writer:
+            for topic, msgtype in session.recorder.resolved_topics().items():
+                writer.add_topic(topic, msgtype)
+            session.recorder.writer = writer
+            session.announce_parameters()
+            assert session.run_for(SECONDS) == round(SECONDS * RATE)
+            session.recorder.writer = None
+    return steps
+
+
+def messages(bag: Path) -> dict[str, list[tuple[int, bytes]]]:
+    """topic -> [(log time [ns], raw)] in the file's order; asserts that order is by log
+    time."""
+    result, last = {}, -1
+    with bag_reader.open_bag(bag) as opened:
+        for topic, log_time, raw in opened.messages(ordered=False):
+            assert log_time >= last, f'{topic} at {log_time} ns after {last} ns'
+            last = log_time
+            result.setdefault(topic, []).append((log_time, raw))
+    return result
+
+
+def test_steps_of_many_periods_record_what_steps_of_one_record(tmp_path):
+    """Ten periods a step (50 ms at 200 Hz) and one: the same commands, outputs and odometry,
+    every period of SECONDS once; a stamped message is logged at its stamp."""
+    coarse = record(tmp_path / 'coarse', 10)
+    fine = record(tmp_path / 'fine', 1)
+    assert coarse == [1] + [10] * 19 + [9]  # the first period alone: the controller's grid
+    assert set(fine) == {1} and len(fine) == SECONDS * RATE
+    a, b = messages(tmp_path / 'coarse'), messages(tmp_path / 'fine')
+    for topic, decode in (('/fin/wrench', decode_wrenches), ('/odom', decode_odometry)):
+        stamps_a, values_a = decode([raw for _, raw in a[topic]])
+        stamps_b, values_b = decode([raw for _, raw in b[topic]])
+        assert len(stamps_a) == SECONDS * RATE
+        np.testing.assert_array_equal(stamps_a, stamps_b)
+        np.testing.assert_array_equal(values_a, values_b)
+        assert [t for t, _ in a[topic]] == list(stamps_a)
+        assert [t for t, _ in b[topic]] == list(stamps_b)
+    assert values_a[-1, 3] > 0.0  # the fish swims forward
+
+
+def test_a_closed_loop_steps_one_period():
+    """control_mode cmd_vel (the controller reads odom): one period a step, also after a
+    switch at runtime; the option's range is checked."""
+    domain, lock = claim_domain()
+    with lock, LockstepSession(dict(CONTROLLER, control_mode='cmd_vel'), SIM, composed=True,
+                               domain_id=domain, log_level='warn') as session:
+        session.wait_until_connected()
+        session.run_for(0.01)
+        assert session.periods_per_step() == 1
+        session.set_parameters('controller_node', {'control_mode': 'open_loop'})
+        assert session.periods_per_step() == 10
+        session.set_parameters('controller_node', {'control_mode': 'cmd_vel'})
+        assert session.periods_per_step() == 1
+    with pytest.raises(FishSimError, match='max_periods_per_step must be within 1 ... 10'):
+        LockstepSession(CONTROLLER, SIM, composed=True, max_periods_per_step=0)
