@@ -12,7 +12,9 @@ No more than BURST_LIMIT commands go out in one callback.
 
 `control_mode: cmd_vel` drives the knobs from geometry_msgs/Twist on `cmd_vel` and the body's
 `odom` through fish_controller.pilot (msg_docs/pilot.md); `open_loop` (the default) takes them
-from the parameters as before.
+from the parameters as before. `odom` is taken raw and decoded (by rosbags) only while the pilot
+steers: rclpy's typed take of an Odometry costs ~200 us here, rosbags' decoding ~40 us, and an
+open-loop controller has no use for it.
 """
 from __future__ import annotations
 
@@ -33,6 +35,9 @@ from fish_controller.oscillator import Oscillator
 from fish_controller.pilot import Pilot, PilotGains, PilotLimits, cached_speed_map
 from fish_controller.ranges import KNOBS, RANGES, range_error
 from fish_sim.physics.hull import HullParameters
+from fish_sim.analysis.bag_reader import deserialize
+from fish_sim.analysis.loader import ODOMETRY_TYPE
+from fish_sim.errors import FishSimError
 from fish_sim.ros_common import (COMMAND_TOPIC, DATA_QOS, ParameterSnapshots, StartupError,
                                  float_descriptor, run_node, set_result, string_descriptor)
 from fish_sim.sim_node import HULL_PARAMETERS, MODEL_PARAMETERS
@@ -113,7 +118,7 @@ class ControllerNode(Node):
             self.get_parameter(name).value for name in KNOBS)))
         self._publisher = self.create_publisher(JointTrajectory, COMMAND_TOPIC, DATA_QOS)
         self.create_subscription(Twist, CMD_VEL_TOPIC, self.on_cmd_vel, 10)
-        self.create_subscription(Odometry, ODOM_TOPIC, self.on_odom, DATA_QOS)
+        self.create_subscription(Odometry, ODOM_TOPIC, self.on_odom, DATA_QOS, raw=True)
         self._last_sample_ns: int | None = None  # grid time of the last command [ns]
         self._start_timer()
         self._snapshots = ParameterSnapshots(self)
@@ -261,8 +266,13 @@ class ControllerNode(Node):
             self._refusal_warned[kind] = now
             self.get_logger().warning(f'cmd_vel refused: {reason}')
 
-    def on_odom(self, message: Odometry) -> None:
+    def on_odom(self, raw: bytes) -> None:
         if self._pilot is None:
+            return
+        try:
+            message = deserialize(raw, ODOMETRY_TYPE)
+        except FishSimError as error:
+            self.get_logger().warning(f'odom ignored: {error}', throttle_duration_sec=5.0)
             return
         q = message.pose.pose.orientation
         yaw = 2.0 * math.atan2(q.z, q.w)  # planar: rotation about z alone
