@@ -9,6 +9,7 @@ over the rounds (min ... max) is the claim, not the best round.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import signal
 import statistics
@@ -56,6 +57,26 @@ def measure(node, executor, publisher, replies: list, count: int) -> list[float]
     return times
 
 
+def free_step_us(count: int = 3000) -> float:
+    """Median [us] of FreeSwimmer.step for the Fig. 6 drive at 200 Hz commands, in 10 batches
+    (what the free sim_node's physics costs per command here)."""
+    from fish_sim.physics import FreeSwimmer, HullParameters
+
+    swimmer = FreeSwimmer(HullParameters())
+    amplitude, omega, dt = math.pi / 9, 2.0 * math.pi, 0.005
+    drive = [(amplitude * math.sin(omega * t), amplitude * omega * math.cos(omega * t),
+              -amplitude * omega * omega * math.sin(omega * t))
+             for t in (k * dt for k in range(count + 1))]
+    swimmer.evaluate(*drive[0])
+    batches = []
+    for batch in range(10):
+        started = time.perf_counter()
+        for k in range(batch * count // 10, (batch + 1) * count // 10):
+            swimmer.step(dt, *drive[k], *drive[k + 1])
+        batches.append((time.perf_counter() - started) / (count // 10))
+    return statistics.median(batches) * 1e6
+
+
 def percentile(values: list[float], q: float) -> float:
     ordered = sorted(values)
     return ordered[min(len(ordered) - 1, int(round(q * (len(ordered) - 1))))]
@@ -70,10 +91,14 @@ def main() -> int:
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     os.environ.update(env)
     bin_dir = Path(sys.executable).parent
+    step_us = free_step_us()
+    busy = f'echo (EventsExecutor) + {step_us:.0f} us busy'
     subjects = {
         'echo (bare rclpy, SingleThreaded)': [sys.executable, str(ROOT / 'bench/echo_node.py')],
         'echo (bare rclpy, EventsExecutor)': [sys.executable, str(ROOT / 'bench/echo_node.py'),
                                               '--events'],
+        busy: [sys.executable, str(ROOT / 'bench/echo_node.py'), '--events', '--busy-us',
+               f'{step_us:.1f}'],
         'sim_node': [str(bin_dir / 'sim_node')],
         'sim_node, joint_model dynamic': [str(bin_dir / 'sim_node'), '--ros-args', '-p',
                                           'joint_model:=dynamic'],
@@ -118,10 +143,13 @@ def main() -> int:
         print(f'| {name:<36} | {statistics.median(values) * 1e3:11.3f} | '
               f'{percentile(values, 0.9) * 1e3:8.3f} | {percentile(values, 0.99) * 1e3:8.3f} |')
     print(f'\nratio of medians, same round ({args.rounds} rounds): median [min ... max]')
+    print(f'(FreeSwimmer.step here: {step_us:.0f} us a command; "{busy}" is the floor of a '
+          'node that does that much work per command and nothing else)')
     for baseline in ('echo (bare rclpy, SingleThreaded)', 'echo (bare rclpy, EventsExecutor)'):
         for subject in ('sim_node', 'sim_node, joint_model dynamic',
-                        'sim_node, body_model free'):
-            targets = '(target <= 1.2)' if 'free' in subject else '(target <= 1.5)'
+                        'sim_node, body_model free', busy):
+            targets = '' if subject == busy else (
+                '(target <= 1.2)' if 'free' in subject else '(target <= 1.5)')
             ratios = [s / b for s, b in zip(round_medians[subject], round_medians[baseline])]
             print(f'{subject} / {baseline}: {statistics.median(ratios):.2f} '
                   f'[{min(ratios):.2f} ... {max(ratios):.2f}] {targets}')

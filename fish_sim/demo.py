@@ -13,7 +13,7 @@ from pathlib import Path
 from fish_controller.ranges import range_error
 from fish_sim.domains import claim_domain
 from fish_sim.errors import FishSimError
-from fish_sim.lockstep import LockstepSession
+from fish_sim.lockstep import MAX_PERIODS_PER_STEP, LockstepSession
 from fish_sim.physics.fin import FinParameters
 
 #: The case of the paper's Figs. 6-8: A = pi/9, f = 1 Hz, k = 0.1 N*m/rad, Table-1 geometry.
@@ -92,6 +92,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--rate', type=float, default=200.0, help='command rate [Hz]')
     parser.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap',
                         help='storage format of the run\'s bag')
+    parser.add_argument('--clock-step', type=int, default=MAX_PERIODS_PER_STEP,
+                        metavar='PERIODS',
+                        help='command periods one /clock message may advance an open-loop run '
+                             'by, at most 50 ms (default: %(default)s; 1: a /clock every period, '
+                             'for sim-time nodes of your own whose timers must fire each '
+                             'period; the messages are the same, the run slower)')
     parser.add_argument('--composed', action='store_true',
                         help='host both nodes in this process (faster) instead of running the '
                              'installed executables as subprocesses')
@@ -124,6 +130,9 @@ def _validate(args: argparse.Namespace) -> None:
     (fish_sim.physics), before any node runs."""
     if args.cycles < 1:
         raise FishSimError('--cycles must be >= 1')
+    if not 1 <= args.clock_step <= MAX_PERIODS_PER_STEP:
+        raise FishSimError(f'--clock-step must be within 1 ... {MAX_PERIODS_PER_STEP}, got '
+                           f'{args.clock_step}')
     if args.mission and args.thrust_model != 'resistive':
         raise FishSimError('--thrust-model reactive does not go with --mission (the pilot\'s '
                            'speed map is the resistive law\'s)')
@@ -179,7 +188,8 @@ def _run(args: argparse.Namespace, run_dir: Path) -> int:
     # Composed nodes log to this terminal: warnings only, the table is the output.
     with lock, LockstepSession(controller, sim, composed=args.composed, domain_id=domain,
                                log_dir=run_dir,
-                               log_level='warn' if args.composed else 'info') as session:
+                               log_level='warn' if args.composed else 'info',
+                               max_periods_per_step=args.clock_step) as session:
         session.wait_until_connected()
         with BagWriter(bag_path, storage=args.storage) as writer:
             for topic, msgtype in session.recorder.resolved_topics().items():

@@ -218,6 +218,9 @@ class SimNode(Node):
         self._wrench = self.create_publisher(WrenchStamped, WRENCH_TOPIC, DATA_QOS)
         self._odom = self.create_publisher(Odometry, ODOM_TOPIC, DATA_QOS)
         # One message, refilled per command: building an Odometry costs ~60 us (covariances).
+        # Filled in and published again for every command (publish copies it out at once):
+        # building them anew cost ~45 us a command, on the path to fin/wrench.
+        self._joint_message, self._wrench_message = JointState(), WrenchStamped()
         self._odom_message = Odometry()
         self._odom_message.header.frame_id = self._odom_frame
         self._odom_message.child_frame_id = self._base_frame
@@ -492,13 +495,13 @@ class SimNode(Node):
         """`state` is a FinState (quasi_static), a DynamicState (dynamic) or a SwimSample
         (free): the same fields. `reactive_wrench` (F_x, F_y, (s - j) x F) under the reactive
         law replaces the drag's wrench."""
-        joints = JointState()
+        joints = self._joint_message
         joints.header.stamp = command.stamp
         joints.name = [self._peduncle_joint, self._fin_joint]
         joints.position = [command.theta, state.phi]  # [rad]
         joints.velocity = [theta_dot, phi_dot]  # [rad/s]
         joints.effort = [state.drive_torque, state.joint_torque]  # [N*m] about +z
-        wrench = WrenchStamped()
+        wrench = self._wrench_message
         wrench.header.stamp = command.stamp
         wrench.header.frame_id = self._frame_id  # origin at the peduncle joint
         # The water's force on the fin, N*n_f (fin.plate_force): force.x = F_T (eq. 9), its

@@ -261,7 +261,8 @@ def test_unwritable_out_is_one_line(command):
 @pytest.mark.parametrize('bad', [['--rate', '0'], ['--rate', '-5'], ['--rate', '6000'],
                                  ['--amplitude', 'nan'], ['--amplitude', '2'],
                                  ['--frequency', '25'], ['--joint-stiffness', '-1'],
-                                 ['--joint-stiffness', 'inf']])
+                                 ['--joint-stiffness', 'inf'], ['--clock-step', '0'],
+                                 ['--clock-step', '11']])
 def test_demo_rejects_bad_input_and_leaves_no_folder(tmp_path, bad):
     run_dir = tmp_path / 'nested' / 'demo'
     result = fishsim('demo', '--out', str(run_dir), *bad, timeout=60)
