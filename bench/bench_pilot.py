@@ -19,8 +19,9 @@ Wall time and this thread's CPU time are both taken (CPU time leaves out the tim
 gave to other processes). A repeat is one pass over the stream; its ratio is cmd_vel's summed
 time over open_loop's. 3 or more repeats; the medians and the spread (min-max) are printed,
 without and with publishing each message on a real rclpy publisher (no subscriber), then
-through ControllerNode's own callbacks. The executor's timer dispatch, the clock and the odom
-subscription's deserialisation are in none of these.
+through ControllerNode's own callbacks (on_odom decodes the raw odom while the pilot steers, as
+the node's raw subscription hands it over). The executor's timer dispatch, the clock and the
+subscription's take are in none of these.
 
 Last, the whole controller_node process as a user runs it: the installed executable beside a
 free sim_node (odom at 200 Hz in both modes), open_loop against cmd_vel (Twists at 20 Hz from
@@ -36,6 +37,7 @@ import math
 import os
 import signal
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -150,8 +152,10 @@ def interleaved(runners: list, n: int) -> tuple[list[float], list[float]]:
 
 
 def odometry_messages(rows):
-    """The recorded odom stream as sim_node's Odometry messages (built before any timing)."""
+    """The recorded odom stream as sim_node's Odometry messages, serialized as the node's raw
+    odom subscription receives them (built before any timing)."""
     from nav_msgs.msg import Odometry
+    from rclpy.serialization import serialize_message
     messages = []
     for t, u, qz, qw in rows:
         message = Odometry()
@@ -159,14 +163,14 @@ def odometry_messages(rows):
         message.header.stamp.nanosec = round((t - int(t)) * 1e9)
         message.twist.twist.linear.x = u
         message.pose.pose.orientation.z, message.pose.pose.orientation.w = qz, qw
-        messages.append(message)
+        messages.append(serialize_message(message))
     return messages
 
 
 def node_runner(node, rows, odometry, changes=None, twists: bool = False):
     """A runner over rows[k0:k1] through a real ControllerNode's own callbacks: _publish (the
     timer's per-command path: sample, pilot step, stamp, message, publish on its publisher) and
-    on_odom with an Odometry message; with `twists`, on_cmd_vel every 10 commands; with
+    on_odom with a serialized Odometry; with `twists`, on_cmd_vel every 10 commands; with
     `changes`, the knob changes applied to its oscillator as a parameter change would. The Twists
     are stamped by the node's (wall) clock, the commands by the stream's times: the Twist never
     times out, as with a teleop sending."""
@@ -206,8 +210,8 @@ def bench_node(rows, changes, repeats: int) -> None:
         results.append(interleaved(runners, len(rows)))
         for node in nodes:
             node.destroy_node()
-    print('through ControllerNode (_publish with the stamp and a real publish, on_odom with an '
-          'Odometry message, on_cmd_vel at 20 Hz)')
+    print('through ControllerNode (_publish with the stamp and a real publish, on_odom with a '
+          'serialized Odometry, on_cmd_vel at 20 Hz)')
     report(results)
 
 
@@ -239,7 +243,8 @@ def measure_process(mode: str, seconds: float, warmup: float, env: dict, node, e
     that sends it odom at the command rate; in cmd_vel mode this process sends a Twist at 20 Hz
     (0.05 m/s, from half-way a 0.05 rad/s turn as well). Over `seconds` after `warmup`."""
     from geometry_msgs.msg import Twist
-    from fish_controller.controller_node import CMD_VEL_TOPIC, ODOM_TOPIC
+    from fish_controller.controller_node import CMD_VEL_TOPIC
+    from fish_sim.topics import ODOM_TOPIC
     from fish_sim.ros_common import COMMAND_TOPIC
     from bench_latency import start  # this folder is on sys.path: the script's own
     bin_dir = Path(sys.executable).parent
@@ -279,7 +284,13 @@ def measure_process(mode: str, seconds: float, warmup: float, env: dict, node, e
         for process in (controller, sim):
             process.send_signal(signal.SIGINT)
         for process in (controller, sim):
-            process.wait(10)
+            try:
+                process.wait(10)
+            except subprocess.TimeoutExpired:  # rare rclpy shutdown hang: the run still counts
+                print(f'  ({Path(process.args[0]).name} ignored SIGINT for 10 s: killed)',
+                      file=sys.stderr)
+                process.kill()
+                process.wait()
     return cpu / commands
 
 

@@ -14,6 +14,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import psutil
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
 
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
@@ -78,11 +80,16 @@ def recorder_step(ros: RosHarness, work: Path, rate: float | None, seconds: floa
 
 
 def pipeline(ros: RosHarness, work: Path, seconds: float, rate: float = 1000.0,
-             joint_model: str = 'quasi_static') -> dict:
-    """controller_node at `rate` -> sim_node -> recorder; loss from cross-topic stamp sets."""
-    bag = work / f'pipeline_{joint_model}'
+             sim_params: dict | None = None) -> dict:
+    """controller_node at `rate` -> sim_node -> recorder; loss from cross-topic stamp sets
+    (odom's too with body_model free), and each process's CPU time (all its threads) per
+    command after the first 2 s."""
+    sim_params = sim_params or {}
+    bag = work / ('pipeline_' + '_'.join(str(v) for v in sim_params.values()))
+    outputs_topics = ['/joint_states', '/fin/wrench'] + (
+        ['/odom'] if sim_params.get('body_model') == 'free' else [])
     recorder = ros.start('fishsim', extra_args=['record', '-o', str(bag)])
-    sim = ros.start('sim_node', params={'joint_model': joint_model})
+    sim = ros.start('sim_node', params=sim_params)
     ros.wait_for_node('/sim_node', timeout=30.0)
     ros.spin_until(lambda: ros.node.count_subscribers('/joint_states') >= 1
                    and ros.node.count_subscribers('/fin/wrench') >= 1, 30.0, 'recorder')
@@ -90,7 +97,14 @@ def pipeline(ros: RosHarness, work: Path, seconds: float, rate: float = 1000.0,
     placeholder = ros.publisher(JointTrajectory, 'peduncle/command')
     ros.wait_for_subscribers(placeholder, 2, timeout=30.0)
     controller = ros.start('controller_node', params={'rate': rate})
-    ros.spin_for(seconds)
+    ros.spin_for(2.0)
+    processes = {name: psutil.Process(node.process.pid)
+                 for name, node in (('sim_node', sim), ('controller_node', controller),
+                                    ('recorder', recorder))}
+    started = {name: process.cpu_times() for name, process in processes.items()}
+    ros.spin_for(seconds - 2.0)
+    cpu = {name: sum(process.cpu_times()[:2]) - sum(started[name][:2])
+           for name, process in processes.items()}
     controller.stop(signal.SIGINT)
     ros.spin_for(1.0)
     sim.stop(signal.SIGINT)
@@ -101,7 +115,7 @@ def pipeline(ros: RosHarness, work: Path, seconds: float, rate: float = 1000.0,
     with Reader(bag) as reader:
         # The stamped data topics (the default recording also holds parameters and diagnostics).
         wanted = [c for c in reader.connections
-                  if c.topic in ('/peduncle/command', '/joint_states', '/fin/wrench')]
+                  if c.topic in ('/peduncle/command', *outputs_topics)]
         for connection, _, raw in reader.messages(connections=wanted):
             header = store.deserialize_cdr(raw, connection.msgtype).header
             stamps.setdefault(connection.topic, []).append(
@@ -115,15 +129,18 @@ def pipeline(ros: RosHarness, work: Path, seconds: float, rate: float = 1000.0,
     low = max(min(commands), min(sets['/joint_states']))
     high = min(max(commands), max(sets['/joint_states']))
     window = {topic: {t for t in values if low <= t <= high} for topic, values in sets.items()}
-    outputs = window['/joint_states'] | window['/fin/wrench']
+    outputs = set().union(*(window[topic] for topic in outputs_topics))
     lost = {'/peduncle/command (recorder)': len(outputs - window['/peduncle/command']),
-            '/joint_states': len(window['/peduncle/command'] - window['/joint_states']),
-            '/fin/wrench': len(window['/peduncle/command'] - window['/fin/wrench']),
+            **{topic: len(window['/peduncle/command'] - window[topic])
+               for topic in outputs_topics},
             'commands without any output (sim)': len(
                 window['/peduncle/command'] - outputs)}
     gaps = sorted(b - a for a, b in zip(sorted(commands), sorted(commands)[1:]))
-    return {'commands': len(commands), 'joint_states': len(sets['/joint_states']),
-            'wrenches': len(sets['/fin/wrench']), 'lost': lost,
+    measured = (seconds - 2.0) * rate  # commands in the CPU window
+    return {**{f'{name} CPU us/command': cpu[name] / measured * 1e6 for name in cpu},
+            'commands': len(commands), 'joint_states': len(sets['/joint_states']),
+            'wrenches': len(sets['/fin/wrench']), 'odom': len(sets.get('/odom', ())),
+            'lost': lost,
             'command rate': len(commands) / ((max(commands) - min(commands)) * 1e-9),
             'max stamp gap ms': gaps[-1] * 1e-6}
 
@@ -132,6 +149,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument('--long', type=float, default=60.0, help='pipeline duration [s]')
     parser.add_argument('--step', type=float, default=3.0, help='seconds per ceiling step')
+    parser.add_argument('--only-free', action='store_true',
+                        help='of the 1 kHz pipelines, run only the free-swimming one')
     args = parser.parse_args()
     work = Path(tempfile.mkdtemp(prefix='bench_recorder_'))
     print(f'bags in a temporary directory; {os.cpu_count()} cores, '
@@ -148,9 +167,13 @@ def main() -> None:
             sent_rate, lost = recorder_step(ros, work, rate, args.step)
             label = 'flat out' if rate is None else f'{rate:,.0f}'
             print(f'| {label} | {sent_rate:,.0f} | {lost} |', flush=True)
-        for joint_model in ('quasi_static', 'dynamic'):
-            result = pipeline(ros, work, args.long, joint_model=joint_model)
-            print(f'\ncontroller (1 kHz) -> sim_node (joint_model {joint_model}) -> recorder, '
+        for sim_params in ({'joint_model': 'quasi_static'}, {'joint_model': 'dynamic'},
+                           {'body_model': 'free'}):
+            if args.only_free and 'body_model' not in sim_params:
+                continue
+            result = pipeline(ros, work, args.long, sim_params=sim_params)
+            setting = ', '.join(f'{key} {value}' for key, value in sim_params.items())
+            print(f'\ncontroller (1 kHz) -> sim_node ({setting}) -> recorder, '
                   f'{args.long:.0f} s:')
             print('| quantity | value |\n|---|---|')
             for key, value in result.items():

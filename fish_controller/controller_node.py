@@ -38,12 +38,13 @@ from fish_sim.physics.hull import HullParameters
 from fish_sim.analysis.bag_reader import deserialize
 from fish_sim.analysis.loader import ODOMETRY_TYPE
 from fish_sim.errors import FishSimError
-from fish_sim.ros_common import (COMMAND_TOPIC, DATA_QOS, ParameterSnapshots, StartupError,
-                                 float_descriptor, run_node, set_result, string_descriptor)
+from fish_sim.ros_common import (COMMAND_TOPIC, DATA_QOS, ODOM_TOPIC, ParameterSnapshots,
+                                 StartupError, float_descriptor, run_node, set_result,
+                                 string_descriptor)
 from fish_sim.sim_node import HULL_PARAMETERS, MODEL_PARAMETERS
 
 CONTROL_MODES = ('open_loop', 'cmd_vel')
-CMD_VEL_TOPIC, ODOM_TOPIC = 'cmd_vel', 'odom'
+CMD_VEL_TOPIC = 'cmd_vel'
 
 #: The pilot's parameters (control_mode cmd_vel, msg_docs/pilot.md): name -> (description, low,
 #: high, default). Gains and the Twist limits may change at runtime.

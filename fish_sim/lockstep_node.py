@@ -23,7 +23,7 @@ from rosgraph_msgs.msg import Clock
 
 from fish_sim.bag.recorder_node import message_class
 from fish_sim.ros_common import (COMMAND_TOPIC, DATA_QOS, JOINT_STATES_TOPIC,
-                                 NODE_PARAMETERS_TOPIC, WRENCH_TOPIC)
+                                 NODE_PARAMETERS_TOPIC, ODOM_TOPIC, WRENCH_TOPIC)
 
 #: topic -> type recorded by default (relative names resolve in the node's namespace).
 RECORDED_TOPICS = {
@@ -35,13 +35,13 @@ RECORDED_TOPICS = {
     # holds every parameter, not only those the run changed.
     NODE_PARAMETERS_TOPIC: 'rcl_interfaces/msg/ParameterEvent',
     # body_model free: the body's odometry and the markers drawing it.
-    'odom': 'nav_msgs/msg/Odometry',
+    ODOM_TOPIC: 'nav_msgs/msg/Odometry',
     'visualization_marker_array': 'visualization_msgs/msg/MarkerArray',
     # control_mode cmd_vel: the scripted Twists (send_twist), stamped by the bag's receive time.
     'cmd_vel': 'geometry_msgs/msg/Twist',
 }
 
-_STAMPED = {COMMAND_TOPIC, JOINT_STATES_TOPIC, WRENCH_TOPIC, 'odom'}
+_STAMPED = {COMMAND_TOPIC, JOINT_STATES_TOPIC, WRENCH_TOPIC, ODOM_TOPIC}
 
 
 def header_stamp_ns(raw: bytes) -> int:
@@ -123,7 +123,7 @@ class LockstepNode(Node):
         when the sim's body is free (`expect_odom`): it is published after them."""
         return (self._outputs.get(JOINT_STATES_TOPIC) == time_ns
                 and self._outputs.get(WRENCH_TOPIC) == time_ns
-                and (not self.expect_odom or self._outputs.get('odom') == time_ns))
+                and (not self.expect_odom or self._outputs.get(ODOM_TOPIC) == time_ns))
 
     def connected(self) -> bool:
         """Both nodes match /clock, and the stamped topics' publishers match this recorder.

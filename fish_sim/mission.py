@@ -119,7 +119,7 @@ def run_mission(args, run_dir: Path) -> int:
     from fish_sim.bag.writer import BagWriter
     from fish_sim.domains import claim_domain
     from fish_sim.lockstep import LockstepSession
-    from fish_sim.ros_common import COMMAND_TOPIC, DATA_QOS
+    from fish_sim.ros_common import COMMAND_TOPIC, DATA_QOS, ODOM_TOPIC
 
     legs = MISSIONS[args.mission]()
     duration = sum(leg.duration for leg in legs) + COAST
@@ -135,7 +135,7 @@ def run_mission(args, run_dir: Path) -> int:
         recorder.create_subscription(JointTrajectory, COMMAND_TOPIC, lambda m: commands.append(
             (_seconds(m.header.stamp), m.points[0].positions[0], m.points[0].velocities[0])),
             DATA_QOS)
-        recorder.create_subscription(Odometry, 'odom', lambda m: odom.append(_odom_row(m)),
+        recorder.create_subscription(Odometry, ODOM_TOPIC, lambda m: odom.append(_odom_row(m)),
                                      DATA_QOS)
         session.wait_until_connected()
         with BagWriter(run_dir / 'bag', storage=args.storage) as writer:

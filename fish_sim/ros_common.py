@@ -17,7 +17,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from fish_sim.topics import (COMMAND_TOPIC, DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC,  # noqa: F401
-                             NODE_PARAMETERS_TOPIC, WRENCH_TOPIC)
+                             NODE_PARAMETERS_TOPIC, ODOM_TOPIC, WRENCH_TOPIC)
 
 #: Reliable, keep-last 100 (msg_docs/topics.md): a recorder that falls behind for a moment
 #: loses nothing.

@@ -28,7 +28,7 @@ from fish_sim.physics.motion import Drive
 from fish_sim.physics.reactive import THRUST_MODELS, tethered_reactive
 from fish_sim.physics.swimmer import FreeSwimmer
 from fish_sim.ros_common import (COMMAND_TOPIC, DATA_QOS, DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC,
-                                 WRENCH_TOPIC, ParameterSnapshots, StartupError,
+                                 ODOM_TOPIC, WRENCH_TOPIC, ParameterSnapshots, StartupError,
                                  float_descriptor, run_node, set_result, string_descriptor)
 from fish_sim.swim_messages import fish_markers, odometry, trail_marker
 
@@ -78,7 +78,6 @@ ODOM_FRAME_PARAMETERS = {
     'base_frame_id': ('base_link', 'body frame at the hull centroid, odom child_frame_id [-], '
                       'non-empty'),
 }
-ODOM_TOPIC = 'odom'
 MARKERS_TOPIC = 'visualization_marker_array'
 #: [s] of the commands' time between two marker messages of the fish, between two trail points,
 #: and between two trail messages (a thousand points cost ~1 ms to build and as much to

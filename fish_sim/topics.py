@@ -6,6 +6,8 @@ Relative names resolve in the node's namespace; /diagnostics is the aggregator's
 COMMAND_TOPIC = 'peduncle/command'
 JOINT_STATES_TOPIC = 'joint_states'
 WRENCH_TOPIC = 'fin/wrench'
+#: nav_msgs/Odometry of the free-swimming body (body_model free; REP-105).
+ODOM_TOPIC = 'odom'
 #: Latched (transient-local) rcl_interfaces/msg/ParameterEvent: each node's full parameter set at
 #: start-up and after every accepted change, so a bag started late still holds the values in force.
 NODE_PARAMETERS_TOPIC = 'node_parameters'
