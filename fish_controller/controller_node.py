@@ -13,8 +13,8 @@ No more than BURST_LIMIT commands go out in one callback.
 `control_mode: cmd_vel` drives the knobs from geometry_msgs/Twist on `cmd_vel` and the body's
 `odom` through fish_controller.pilot (msg_docs/pilot.md); `open_loop` (the default) takes them
 from the parameters as before. `odom` is taken raw and decoded (by rosbags) only while the pilot
-steers: rclpy's typed take of an Odometry costs ~200 us here, rosbags' decoding ~40 us, and an
-open-loop controller has no use for it.
+steers: rclpy's typed take of an Odometry costs ~200 us here, rosbags' decoding 30-55 us, and
+an open-loop controller has no use for it.
 """
 from __future__ import annotations
 

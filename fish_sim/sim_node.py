@@ -216,9 +216,9 @@ class SimNode(Node):
         self._joint_states = self.create_publisher(JointState, JOINT_STATES_TOPIC, DATA_QOS)
         self._wrench = self.create_publisher(WrenchStamped, WRENCH_TOPIC, DATA_QOS)
         self._odom = self.create_publisher(Odometry, ODOM_TOPIC, DATA_QOS)
-        # One message, refilled per command: building an Odometry costs ~60 us (covariances).
-        # Filled in and published again for every command (publish copies it out at once):
-        # building them anew cost ~45 us a command, on the path to fin/wrench.
+        # Messages refilled and published again for every command (publish copies them out at
+        # once): building them anew costs ~60 us for an Odometry (covariances) and ~45 us for the
+        # joint state and the wrench together, on the path to fin/wrench.
         self._joint_message, self._wrench_message = JointState(), WrenchStamped()
         self._odom_message = Odometry()
         self._odom_message.header.frame_id = self._odom_frame
