@@ -42,11 +42,20 @@ def spread(times: list[float], scale: float, digits: int = 1) -> str:
             f'{max(values):.{digits}f})')
 
 
-def bench_stepper(repeat: int, commands: int) -> None:
-    rate = 200.0
-    t = np.arange(commands + 1) / rate
-    theta, theta_dot, theta_ddot = (x.tolist() for x in peduncle_kinematics(t, math.pi / 9, 1.0))
-    dt = 1.0 / rate
+RATE = 200.0  # [Hz] commands
+
+
+def fig6_commands(commands: int) -> tuple[list, list, list]:
+    """theta, theta_dot, theta_ddot of eq. (1) (A = pi/9, f = 1 Hz) at `commands` + 1 samples."""
+    t = np.arange(commands + 1) / RATE
+    return tuple(x.tolist() for x in peduncle_kinematics(t, math.pi / 9, 1.0))
+
+
+def free_steps(commands: int):
+    """A function that runs FreeSwimmer.step over the Fig. 6 commands from rest: the free
+    sim_node's physics, `commands` times."""
+    theta, theta_dot, theta_ddot = fig6_commands(commands)
+    dt = 1.0 / RATE
 
     def free() -> None:
         swimmer = FreeSwimmer(HullParameters())
@@ -55,6 +64,13 @@ def bench_stepper(repeat: int, commands: int) -> None:
         for i in range(1, commands + 1):
             step(dt, theta[i - 1], theta_dot[i - 1], theta_ddot[i - 1], theta[i], theta_dot[i],
                  theta_ddot[i])
+    return free
+
+
+def bench_stepper(repeat: int, commands: int) -> None:
+    theta, theta_dot, theta_ddot = fig6_commands(commands)
+    dt = 1.0 / RATE
+    free = free_steps(commands)
 
     fin = FinParameters()
 

@@ -9,7 +9,6 @@ over the rounds (min ... max) is the claim, not the best round.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import signal
 import statistics
@@ -35,6 +34,24 @@ def start(args: list[str], env: dict) -> subprocess.Popen:
                             stderr=subprocess.DEVNULL)
 
 
+def stop(process: subprocess.Popen) -> None:
+    """SIGINT, then SIGKILL after 10 s (a rare rclpy shutdown hang: the run's numbers stand)."""
+    process.send_signal(signal.SIGINT)
+    try:
+        process.wait(10)
+    except subprocess.TimeoutExpired:
+        print(f'  ({Path(process.args[0]).name} ignored SIGINT for 10 s: killed)', file=sys.stderr)
+        process.kill()
+        process.wait()
+
+
+def process_cpu_seconds(pid: int) -> float:
+    """User + system CPU time [s] of a process, all its threads (the middleware's included)."""
+    import psutil
+    times = psutil.Process(pid).cpu_times()
+    return times.user + times.system
+
+
 def measure(node, executor, publisher, replies: list, count: int) -> list[float]:
     """Round trips [s] of `count` commands, one in flight at a time."""
     times = []
@@ -57,24 +74,17 @@ def measure(node, executor, publisher, replies: list, count: int) -> list[float]
     return times
 
 
-def free_step_us(count: int = 3000) -> float:
-    """Median [us] of FreeSwimmer.step for the Fig. 6 drive at 200 Hz commands, in 10 batches
-    (what the free sim_node's physics costs per command here)."""
-    from fish_sim.physics import FreeSwimmer, HullParameters
+def free_step_us(commands: int = 1000, repeat: int = 5) -> float:
+    """Median [us] of FreeSwimmer.step per 200 Hz command of the Fig. 6 drive (bench_hull.py's
+    loop): what the free sim_node's physics costs per command here."""
+    from bench_hull import free_steps  # this folder is on sys.path: the script's own
 
-    swimmer = FreeSwimmer(HullParameters())
-    amplitude, omega, dt = math.pi / 9, 2.0 * math.pi, 0.005
-    drive = [(amplitude * math.sin(omega * t), amplitude * omega * math.cos(omega * t),
-              -amplitude * omega * omega * math.sin(omega * t))
-             for t in (k * dt for k in range(count + 1))]
-    swimmer.evaluate(*drive[0])
-    batches = []
-    for batch in range(10):
+    run, times = free_steps(commands), []
+    for _ in range(repeat):
         started = time.perf_counter()
-        for k in range(batch * count // 10, (batch + 1) * count // 10):
-            swimmer.step(dt, *drive[k], *drive[k + 1])
-        batches.append((time.perf_counter() - started) / (count // 10))
-    return statistics.median(batches) * 1e6
+        run()
+        times.append((time.perf_counter() - started) / commands)
+    return statistics.median(times) * 1e6
 
 
 def percentile(values: list[float], q: float) -> float:
@@ -131,8 +141,7 @@ def main() -> int:
                 results[name] += times
                 round_medians[name].append(statistics.median(times))
             finally:
-                process.send_signal(signal.SIGINT)
-                process.wait(10)
+                stop(process)
             while node.count_publishers('/' + WRENCH_TOPIC) > 0:  # wait until it left the graph
                 executor.spin_once(timeout_sec=0.05)
     print(f'# command -> fin/wrench round trip, {per_round * args.rounds} samples each, '

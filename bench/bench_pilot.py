@@ -35,9 +35,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import signal
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -230,13 +228,6 @@ def report(runs) -> None:
                   + (' (target <= 10 %)' if i == 0 else ''))
 
 
-def process_cpu_seconds(pid: int) -> float:
-    """User + system CPU time [s] of a process, all its threads (the middleware's included)."""
-    import psutil
-    times = psutil.Process(pid).cpu_times()
-    return times.user + times.system
-
-
 def measure_process(mode: str, seconds: float, warmup: float, env: dict, node, executor,
                     counter: list) -> float:
     """CPU time [s] per command of a controller_node process in `mode`, beside a free sim_node
@@ -246,7 +237,8 @@ def measure_process(mode: str, seconds: float, warmup: float, env: dict, node, e
     from fish_controller.controller_node import CMD_VEL_TOPIC
     from fish_sim.topics import ODOM_TOPIC
     from fish_sim.ros_common import COMMAND_TOPIC
-    from bench_latency import start  # this folder is on sys.path: the script's own
+    # this folder is on sys.path: the script's own
+    from bench_latency import process_cpu_seconds, start, stop
     bin_dir = Path(sys.executable).parent
     sim = start([str(bin_dir / 'sim_node'), '--ros-args', '-p', 'body_model:=free'], env)
     controller = start([str(bin_dir / 'controller_node'), '--ros-args', '-p',
@@ -282,15 +274,7 @@ def measure_process(mode: str, seconds: float, warmup: float, env: dict, node, e
             node.destroy_timer(timer)
         node.destroy_publisher(publisher)
         for process in (controller, sim):
-            process.send_signal(signal.SIGINT)
-        for process in (controller, sim):
-            try:
-                process.wait(10)
-            except subprocess.TimeoutExpired:  # rare rclpy shutdown hang: the run still counts
-                print(f'  ({Path(process.args[0]).name} ignored SIGINT for 10 s: killed)',
-                      file=sys.stderr)
-                process.kill()
-                process.wait()
+            stop(process)
     return cpu / commands
 
 

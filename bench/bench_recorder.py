@@ -14,8 +14,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import psutil
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
 
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
@@ -25,6 +23,7 @@ from rosbags.rosbag2.enums import StoragePlugin  # noqa: E402
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
+from bench_latency import process_cpu_seconds  # noqa: E402 - this folder, the script's own
 from fish_sim.bag.writer import BagWriter  # noqa: E402
 from ros_harness import RosHarness  # noqa: E402
 
@@ -98,13 +97,11 @@ def pipeline(ros: RosHarness, work: Path, seconds: float, rate: float = 1000.0,
     ros.wait_for_subscribers(placeholder, 2, timeout=30.0)
     controller = ros.start('controller_node', params={'rate': rate})
     ros.spin_for(2.0)
-    processes = {name: psutil.Process(node.process.pid)
-                 for name, node in (('sim_node', sim), ('controller_node', controller),
-                                    ('recorder', recorder))}
-    started = {name: process.cpu_times() for name, process in processes.items()}
+    pids = {'sim_node': sim.process.pid, 'controller_node': controller.process.pid,
+            'recorder': recorder.process.pid}
+    started = {name: process_cpu_seconds(pid) for name, pid in pids.items()}
     ros.spin_for(seconds - 2.0)
-    cpu = {name: sum(process.cpu_times()[:2]) - sum(started[name][:2])
-           for name, process in processes.items()}
+    cpu = {name: process_cpu_seconds(pid) - started[name] for name, pid in pids.items()}
     controller.stop(signal.SIGINT)
     ros.spin_for(1.0)
     sim.stop(signal.SIGINT)

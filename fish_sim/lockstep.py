@@ -186,7 +186,6 @@ class LockstepSession:
         settle = time.monotonic() + grace
         while time.monotonic() < settle:
             self.executor.spin_once(timeout_sec=0.005)
-        self.recorder.flush()
 
     def run_for(self, seconds: float) -> int:
         """Step through `seconds` of simulated time; returns the number of periods run."""
@@ -225,7 +224,6 @@ class LockstepSession:
         # Let the parameter event reach the recorder before the next period.
         for _ in range(3):
             self.executor.spin_once(timeout_sec=0.0)
-        self.recorder.flush()
 
     def _wait(self, deadline: float, message: str) -> None:
         if time.monotonic() > deadline:
